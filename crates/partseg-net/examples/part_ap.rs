@@ -3,11 +3,17 @@
 //! network's quality before aggregation. `cargo run --release -p
 //! partseg-net --example part_ap -- MODEL DATA [agnostic]`; with
 //! `agnostic`, classes are ignored (all parts one category).
+//!
+//! It also prints the correlation errors of the detected parts that match
+//! a ground-truth part (mask IoU ≥ 0.5): how far the predicted complete
+//! centre φ̂ + u and each sibling's φ + v land from the truth, in pixels,
+//! and how often within the aggregation's ε = 20 px.
 
-use partseg_core::coco::{Annotation, DatasetDir, ResultEntry, Segmentation};
+use partseg_core::coco::{Annotation, DatasetDir, Part, ResultEntry, Segmentation};
 use partseg_core::eval::evaluate;
 use partseg_core::fsio::load_gray;
-use partseg_core::rle::mask_to_json;
+use partseg_core::mask::Mask;
+use partseg_core::rle::{json_to_mask, mask_to_json};
 use partseg_net::checkpoint;
 use partseg_net::detector::{detect, normalise};
 use partseg_net::frame::paste;
@@ -38,12 +44,42 @@ fn main() -> anyhow::Result<()> {
         }
     }
     let mut res = Vec::new();
+    let (mut eu, mut ev, mut slots) = (Vec::new(), Vec::new(), [0usize; 3]);
+    let mut vlen = Vec::new();
     for info in &ds.coco.images {
+        let parts: Vec<(Mask, &Part)> = ds
+            .coco
+            .annotations
+            .iter()
+            .filter(|a| a.image_id == info.id)
+            .flat_map(|a| a.parts.iter().flatten())
+            .filter(|p| p.has_mask)
+            .map(|p| Ok((json_to_mask(&p.segmentation)?, p)))
+            .collect::<anyhow::Result<_>>()?;
         let img = load_gray(&ds.image_path(info))?;
         let px: Vec<f32> = img.as_raw().iter().map(|&v| normalise(v)).collect();
         let (w, h) = (img.width(), img.height());
         for d in detect(&model.net, &model.info.config, &px, w as usize, h as usize) {
             let m = paste(&d.probs, d.side, &d.rbox, w, h);
+            let best = parts
+                .iter()
+                .map(|(g, p)| (g.iou(&m), p))
+                .max_by(|a, b| a.0.total_cmp(&b.0));
+            if let (Some((iou, gt)), Some(c)) = (best, m.centroid()) {
+                if iou >= 0.5 {
+                    let phi = [c.0 + d.u[0], c.1 + d.u[1]];
+                    eu.push((phi[0] - gt.centre[0]).hypot(phi[1] - gt.centre[1]));
+                    for v in &gt.v {
+                        vlen.push(v[0].hypot(v[1]));
+                        let e =
+                            d.v.iter()
+                                .map(|q| (q[0] - v[0]).hypot(q[1] - v[1]))
+                                .fold(f64::INFINITY, f64::min);
+                        ev.push(e);
+                    }
+                    slots[d.v.len().cmp(&gt.v.len()) as usize + 1] += 1;
+                }
+            }
             if !m.is_empty() {
                 res.push(ResultEntry {
                     image_id: info.id,
@@ -57,5 +93,27 @@ fn main() -> anyhow::Result<()> {
     }
     let s = evaluate(&gt, &res, 300)?;
     print!("{}", s.table());
+    let stat = |name: &str, e: &mut Vec<f64>| {
+        e.sort_by(f64::total_cmp);
+        if let Some(&med) = e.get(e.len() / 2) {
+            let within = e.iter().filter(|&&x| x <= 20.0).count() as f64 / e.len() as f64;
+            let q = |f: f64| e[((e.len() - 1) as f64 * f) as usize];
+            println!(
+                "{name}: error p25 {:.1} / median {med:.1} / p75 {:.1} / p90 {:.1} px, {:.0}% within 20 px ({} cases)",
+                q(0.25),
+                q(0.75),
+                q(0.9),
+                100.0 * within,
+                e.len()
+            );
+        }
+    };
+    stat("complete centre (u)", &mut eu);
+    stat("sibling centre (v)", &mut ev);
+    stat("sibling distance |v| (for scale)", &mut vlen);
+    println!(
+        "valid v-slots vs siblings: fewer {} / equal {} / more {}",
+        slots[0], slots[1], slots[2]
+    );
     Ok(())
 }

@@ -35,7 +35,7 @@ fn main() -> anyhow::Result<()> {
         train_loss(&tr.net, &cfg, &refs, &mut rng);
     });
     let t_step = median_secs(3, || {
-        tr.step(&batch, &mut rng);
+        tr.step(&batch, std::time::Duration::ZERO, &mut rng);
     });
     // Anchor matching of one crop.
     let strides = cfg.strides();

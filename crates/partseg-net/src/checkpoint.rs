@@ -16,7 +16,9 @@ use serde::{Deserialize, Serialize};
 use std::path::Path;
 
 pub const FORMAT: &str = "partseg-model";
-pub const VERSION: u32 = 1;
+/// Version 2: the correlation head became its own module with context
+/// features (version 1 models have it inside the box head).
+pub const VERSION: u32 = 2;
 
 /// The JSON side of a model.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]

@@ -57,6 +57,11 @@ pub struct RoiConfig {
     pub mask_dim: usize,
     /// At most this many positive RoIs per image train the mask head.
     pub mask_rois_per_image: usize,
+    /// The correlation head's context square around a part box has side
+    /// `max(corr_context · max(w, h), corr_min_context)` pixels: the
+    /// larger of a multiple of the part and a typical object's reach.
+    pub corr_context: f64,
+    pub corr_min_context: f64,
     pub score_thresh: f64,
     pub nms: f64,
     pub max_detections: usize,
@@ -94,15 +99,17 @@ impl NetConfig {
             },
             roi: RoiConfig {
                 iou_fg: 0.5,
-                batch_per_image: 128,
-                positive_fraction: 0.25,
+                batch_per_image: 64,
+                positive_fraction: 0.5,
                 box_pool: 7,
                 mask_pool: 14,
                 sampling: 2,
                 fc_dim: 256,
                 mask_convs: 3,
-                mask_dim: 48,
-                mask_rois_per_image: 32,
+                mask_dim: 32,
+                mask_rois_per_image: 16,
+                corr_context: 2.5,
+                corr_min_context: 128.0,
                 score_thresh: 0.3,
                 nms: 0.5,
                 max_detections: 200,
@@ -119,8 +126,6 @@ impl NetConfig {
                 c.norm_groups = 4;
                 c.roi.fc_dim = 128;
                 c.roi.mask_convs = 2;
-                c.roi.mask_dim = 32;
-                c.roi.batch_per_image = 64;
                 c.rpn.batch_per_image = 128;
                 c.train_size = 128;
             }

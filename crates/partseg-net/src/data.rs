@@ -140,6 +140,18 @@ impl View {
         [x, y]
     }
 
+    /// u of a part whose visible mask `m` the crop may cut (source axes):
+    /// u = φ − φ̂ is relative to the visible centre, and the crop moves
+    /// that centre to the centroid of what stays inside.
+    fn cropped_u(&self, m: &Mask, u: [f64; 2]) -> [f64; 2] {
+        let (x0, y0) = (self.x0.max(0) as u32, self.y0.max(0) as u32);
+        let win = Rect::new(x0, y0, self.s as u32, self.s as u32);
+        match (m.centroid(), m.crop(win).centroid()) {
+            (Some(full), Some(inside)) => [u[0] + full.0 - inside.0, u[1] + full.1 - inside.1],
+            _ => u,
+        }
+    }
+
     fn mask(&self, m: &Mask) -> Mask {
         let s = self.s as u32;
         Mask::from_fn(s, s, Rect::new(0, 0, s, s), |x, y| {
@@ -195,7 +207,7 @@ pub fn augment(scene: &Scene, size: usize, rng: &mut impl Rng) -> TrainImage {
                 return None;
             }
             let v = p.v.iter().map(|&v| view.vector(v)).collect();
-            gt_part(m, p.class, view.vector(p.u), v)
+            gt_part(m, p.class, view.vector(view.cropped_u(&p.mask, p.u)), v)
         })
         .collect();
     TrainImage {
@@ -269,5 +281,36 @@ mod tests {
             flip: false,
         };
         assert_eq!(view.mask(&m).pixels().next(), Some((1, 6)));
+    }
+
+    #[test]
+    fn a_crop_that_cuts_a_part_keeps_its_complete_centre() {
+        // A 20×4 bar from x = 0 to 20 on a 40×40 image; the crop starts at
+        // x = 10, so only its right half stays. Its complete centre φ is
+        // put on the centre of pixel (25, 20), so that the view can move it.
+        let image = Rect::new(0, 0, 40, 40);
+        let bar = Mask::from_fn(40, 40, Rect::new(0, 10, 20, 4), |_, _| true);
+        let phi = Mask::from_fn(40, 40, image, |x, y| (x, y) == (25, 20));
+        let (full, c) = (bar.centroid().unwrap(), phi.centroid().unwrap());
+        let u = [c.0 - full.0, c.1 - full.1];
+        for rot in 0..4 {
+            for flip in [false, true] {
+                let view = View {
+                    x0: 10,
+                    y0: 0,
+                    s: 30,
+                    rot,
+                    flip,
+                };
+                let inside = view.mask(&bar).centroid().unwrap();
+                let u2 = view.vector(view.cropped_u(&bar, u));
+                let want = view.mask(&phi).centroid().unwrap();
+                let got = (inside.0 + u2[0], inside.1 + u2[1]);
+                assert!(
+                    (got.0 - want.0).abs() < 1e-9 && (got.1 - want.1).abs() < 1e-9,
+                    "rot {rot} flip {flip}: {got:?} vs {want:?}"
+                );
+            }
+        }
     }
 }

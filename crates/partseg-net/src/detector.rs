@@ -7,9 +7,12 @@
 //! IoU ≥ 0.5 and sampled 1:3 positive:negative. RoIs are pooled from the
 //! FPN level that suits their size.
 //!
-//! Correlation targets are expressed in the RoI's rotated frame and
-//! divided by its √(w·h) ([`crate::frame`]): the RoI features are
-//! extracted in that frame, so frame offsets are what they can predict.
+//! The correlation head sees each part's own RoI features and those of a
+//! context square around it ([`context_box`]); it is trained on the
+//! positives and run on the kept detections only. Its targets are
+//! expressed in the RoI's rotated frame and divided by its √(w·h)
+//! ([`crate::frame`]): the features are extracted in that frame, so frame
+//! offsets are what they can predict.
 //! The v-slots are trained with a matching loss (DETR-style): each ground-
 //! truth v is assigned to the slot that predicts it best (min-cost
 //! assignment on L1 distance, [`partseg_core::hungarian::assign`]), matched
@@ -327,6 +330,7 @@ pub fn train_loss(
     let side = 2 * cfg.roi.mask_pool;
     let (mut box_pooled, mut mask_pooled, mut targets, mut mask_targets) =
         (vec![], vec![], vec![], vec![]);
+    let mut ctx_pooled = vec![];
     for (b, im) in images.iter().enumerate() {
         rpn_loss(&mut sum, cfg, &rpn, b, &anchors, im, rng);
         let props = cpu.proposals(
@@ -338,6 +342,14 @@ pub fn train_loss(
         let t = roi_targets(cfg, &props, &im.parts, rng);
         let fb: Vec<Tensor<4>> = feats.iter().map(|f| f.clone().narrow(0, b, 1)).collect();
         box_pooled.push(pool(&fb, &strides, &cfg.anchors, &t.boxes, box_op));
+        let ctx: Vec<RBox> = t
+            .positives
+            .iter()
+            .map(|&(r, _)| context_box(cfg, &t.boxes[r]))
+            .collect();
+        if !ctx.is_empty() {
+            ctx_pooled.push(pool(&fb, &strides, &cfg.anchors, &ctx, box_op));
+        }
         let mask_rows = &t.positives[..t.positives.len().min(cfg.roi.mask_rois_per_image)];
         let mboxes: Vec<RBox> = mask_rows.iter().map(|&(r, _)| t.boxes[r]).collect();
         for &(r, g) in mask_rows {
@@ -348,7 +360,17 @@ pub fn train_loss(
         }
         targets.push(t);
     }
-    box_losses(&mut sum, net, cfg, images, &targets, box_pooled);
+    // No RoI at all only when there are neither proposals nor parts.
+    if targets.iter().any(|t| !t.boxes.is_empty()) {
+        let pooled = Tensor::cat(box_pooled, 0);
+        box_losses(&mut sum, net, images, &targets, pooled.clone());
+        let pos = positives(images, &targets);
+        if !pos.is_empty() {
+            let rows: Vec<usize> = pos.iter().map(|p| p.0).collect();
+            let part = pooled.select(0, ints(&rows, &device));
+            corr_losses(&mut sum, net, cfg, &pos, part, Tensor::cat(ctx_pooled, 0));
+        }
+    }
     if !mask_pooled.is_empty() {
         let logits = net.mask_head.forward(Tensor::cat(mask_pooled, 0));
         let [m, s, _] = logits.dims();
@@ -426,69 +448,95 @@ fn rpn_loss(
     sum.add(l, |p| &mut p.rpn_box);
 }
 
-/// The box-side heads over all images' RoIs at once: class CE; on the
-/// positives, L1 on box deltas (over all RoIs, as detectron2), smooth L1
-/// on u and on the matched v-slots (over the positives), BCE on validity.
+/// Every image's positive RoIs in batch order: (row among all images'
+/// RoIs, image, RoI box, ground-truth part).
+fn positives<'a>(
+    images: &[&'a TrainImage],
+    targets: &'a [RoiTargets],
+) -> Vec<(usize, &'a RBox, &'a GtPart)> {
+    let mut out = Vec::new();
+    let mut base = 0;
+    for (t, im) in targets.iter().zip(images) {
+        for &(r, g) in &t.positives {
+            out.push((base + r, &t.boxes[r], &im.parts[g]));
+        }
+        base += t.boxes.len();
+    }
+    out
+}
+
+/// The box head over all images' RoIs at once: class CE; L1 on the
+/// positives' box deltas, over all RoIs (as detectron2).
 fn box_losses(
     sum: &mut LossSum,
     net: &PartNet,
-    cfg: &NetConfig,
     images: &[&TrainImage],
     targets: &[RoiTargets],
-    box_pooled: Vec<Tensor<4>>,
+    pooled: Tensor<4>,
 ) {
     let classes: Vec<usize> = targets.iter().flat_map(|t| t.classes.clone()).collect();
-    let n_rois = classes.len();
-    // No RoI at all only when there are neither proposals nor parts.
-    if n_rois == 0 {
-        return;
-    }
-    let out = net.box_head.forward(Tensor::cat(box_pooled, 0));
+    let out = net.box_head.forward(pooled);
     let device = out.deltas.device();
     let nb = sum.images;
     sum.add(cross_entropy(out.class_logits, &classes) * nb, |p| {
         &mut p.cls
     });
-    let (mut rows, mut box_t, mut u_t, mut gt_vs) = (vec![], vec![], vec![], vec![]);
-    let mut base = 0;
-    for (t, im) in targets.iter().zip(images) {
-        for &(r, g) in &t.positives {
-            let (roi, gt) = (&t.boxes[r], &im.parts[g]);
-            rows.push(base + r);
-            box_t.extend(
-                encode_deltas(roi, &nearest_form(roi, &gt.rbox), ROI_BOX_WEIGHTS)
-                    .iter()
-                    .map(|&v| v as f32),
-            );
-            u_t.extend(frame::to_frame(roi, gt.u).iter().map(|&v| v as f32));
-            gt_vs.push(
-                gt.v.iter()
-                    .map(|&v| frame::to_frame(roi, v))
-                    .collect::<Vec<_>>(),
-            );
-        }
-        base += t.boxes.len();
-    }
-    let (np, k) = (rows.len(), cfg.v_slots());
-    if np == 0 {
+    let pos = positives(images, targets);
+    if pos.is_empty() {
         return;
     }
-    let rows = ints(&rows, &device);
-    let pred = out.deltas.select(0, rows.clone());
-    let l = smooth_l1(pred, tensor(box_t, [np, 5], &device), 0.0).sum() / n_rois as f64;
+    let rows: Vec<usize> = pos.iter().map(|p| p.0).collect();
+    let box_t: Vec<f32> = pos
+        .iter()
+        .flat_map(|(_, roi, gt)| encode_deltas(roi, &nearest_form(roi, &gt.rbox), ROI_BOX_WEIGHTS))
+        .map(|v| v as f32)
+        .collect();
+    let pred = out.deltas.select(0, ints(&rows, &device));
+    let l =
+        smooth_l1(pred, tensor(box_t, [rows.len(), 5], &device), 0.0).sum() / classes.len() as f64;
     sum.add(l * nb, |p| &mut p.rbox);
-    let pu = out.u.select(0, rows.clone());
-    let lu = smooth_l1(pu, tensor(u_t, [np, 2], &device), 1.0).sum() / np as f64;
-    let pv = out.v.select(0, rows.clone());
-    let (vt, vw, valid_t) = match_v_slots(&floats(pv.clone().detach()), &gt_vs, k);
+}
+
+/// The correlation head on the positives (`part`: their RoI features,
+/// `context`: their context squares'): smooth L1 on u and on the matched
+/// v-slots, BCE on validity, over the positives.
+fn corr_losses(
+    sum: &mut LossSum,
+    net: &PartNet,
+    cfg: &NetConfig,
+    pos: &[(usize, &RBox, &GtPart)],
+    part: Tensor<4>,
+    context: Tensor<4>,
+) {
+    let out = net.corr_head.forward(part, context);
+    let device = out.u.device();
+    let (np, k, nb) = (pos.len(), cfg.v_slots(), sum.images);
+    let u_t: Vec<f32> = pos
+        .iter()
+        .flat_map(|(_, roi, gt)| frame::to_frame(roi, gt.u))
+        .map(|v| v as f32)
+        .collect();
+    let gt_vs: Vec<Vec<[f64; 2]>> = pos
+        .iter()
+        .map(|(_, roi, gt)| gt.v.iter().map(|&v| frame::to_frame(roi, v)).collect())
+        .collect();
+    let lu = smooth_l1(out.u, tensor(u_t, [np, 2], &device), 1.0).sum() / np as f64;
+    let (vt, vw, valid_t) = match_v_slots(&floats(out.v.clone().detach()), &gt_vs, k);
     let weights = tensor(vw, [np, k, 1], &device);
-    let lv = (smooth_l1(pv, tensor(vt, [np, k, 2], &device), 1.0) * weights).sum() / np as f64;
+    let lv = (smooth_l1(out.v, tensor(vt, [np, k, 2], &device), 1.0) * weights).sum() / np as f64;
     sum.add((lu + lv) * nb, |p| &mut p.offset);
-    let pvv = out.v_valid.select(0, rows);
     sum.add(
-        bce_with_logits(pvv, tensor(valid_t, [np, k], &device)).mean() * nb,
+        bce_with_logits(out.v_valid, tensor(valid_t, [np, k], &device)).mean() * nb,
         |p| &mut p.valid,
     );
+}
+
+/// The square around part box `b` that the correlation head sees beside
+/// the box itself (side: [`crate::config::RoiConfig::corr_context`]),
+/// turned like `b` so that its features share `b`'s frame.
+pub fn context_box(cfg: &NetConfig, b: &RBox) -> RBox {
+    let side = (cfg.roi.corr_context * b.w.max(b.h)).max(cfg.roi.corr_min_context);
+    RBox::new(b.cx, b.cy, side, side, b.angle)
 }
 
 /// Matching-loss targets for the v-slots (module docs): `pred` holds
@@ -585,10 +633,6 @@ pub fn detect(
     let nc = cfg.num_classes;
     let scores = floats(softmax(out.class_logits, 1));
     let deltas = floats(out.deltas);
-    let u = floats(out.u);
-    let v = floats(out.v);
-    let valid = floats(sigmoid(out.v_valid));
-    let k = cfg.v_slots();
     // Best foreground class per RoI, thresholded, refined, NMS per class.
     let mut cands: Vec<(usize, usize, f64, RBox)> = Vec::new();
     for (r, prop) in props.iter().enumerate() {
@@ -631,19 +675,28 @@ pub fn detect(
         &boxes,
         mask_op,
     ))));
-    let side = 2 * cfg.roi.mask_pool;
+    let ctx: Vec<RBox> = boxes.iter().map(|b| context_box(cfg, b)).collect();
+    let corr = net.corr_head.forward(
+        pool(&feats, &strides, &cfg.anchors, &boxes, box_op),
+        pool(&feats, &strides, &cfg.anchors, &ctx, box_op),
+    );
+    let (u, v, valid) = (
+        floats(corr.u),
+        floats(corr.v),
+        floats(sigmoid(corr.v_valid)),
+    );
+    let (side, k) = (2 * cfg.roi.mask_pool, cfg.v_slots());
     kept.iter()
         .enumerate()
         .map(|(n, &i)| {
-            let (r, class, score, rbox) = cands[i];
-            let prop = &props[r];
+            let (_, class, score, rbox) = cands[i];
             let grid = &probs[n * side * side..(n + 1) * side * side];
             let vs = (0..k)
-                .filter(|&s| valid[r * k + s] >= 0.5)
+                .filter(|&s| valid[n * k + s] >= 0.5)
                 .map(|s| {
                     frame::from_frame(
-                        prop,
-                        [v[(r * k + s) * 2] as f64, v[(r * k + s) * 2 + 1] as f64],
+                        &rbox,
+                        [v[(n * k + s) * 2] as f64, v[(n * k + s) * 2 + 1] as f64],
                     )
                 })
                 .collect();
@@ -653,7 +706,7 @@ pub fn detect(
                 rbox,
                 probs: grid.to_vec(),
                 side,
-                u: frame::from_frame(prop, [u[r * 2] as f64, u[r * 2 + 1] as f64]),
+                u: frame::from_frame(&rbox, [u[n * 2] as f64, u[n * 2 + 1] as f64]),
                 v: vs,
             }
         })

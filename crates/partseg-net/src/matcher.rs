@@ -23,16 +23,27 @@ struct Frame {
     c: (f64, f64),
     axes: [(f64, f64); 2],
     half: [f64; 2],
+    /// Half diagonal: boxes whose centres are farther apart than the sum
+    /// of theirs cannot overlap (the cheap test that rejects most pairs).
+    reach: f64,
+    /// Half extents of the axis-aligned bounding box.
+    extent: (f64, f64),
+    area: f64,
 }
 
 impl Frame {
     fn new(b: &RBox) -> Frame {
         let (s, co) = b.angle.to_radians().sin_cos();
-        Frame {
+        let mut f = Frame {
             c: (b.cx, b.cy),
             axes: [(co, -s), (s, co)],
             half: [b.w / 2.0, b.h / 2.0],
-        }
+            reach: b.w.hypot(b.h) / 2.0,
+            extent: (0.0, 0.0),
+            area: b.w * b.h,
+        };
+        f.extent = (f.radius((1.0, 0.0)), f.radius((0.0, 1.0)));
+        f
     }
 
     /// Half extent of the box along unit vector `n`.
@@ -45,10 +56,26 @@ impl Frame {
     /// side directions): exact, and much cheaper than polygon clipping.
     fn overlaps(&self, o: &Frame) -> bool {
         let d = (o.c.0 - self.c.0, o.c.1 - self.c.1);
+        let r = self.reach + o.reach;
+        if d.0 * d.0 + d.1 * d.1 >= r * r {
+            return false;
+        }
         self.axes
             .iter()
             .chain(&o.axes)
             .all(|&n| (d.0 * n.0 + d.1 * n.1).abs() < self.radius(n) + o.radius(n))
+    }
+
+    /// An upper bound of the IoU: the intersection is at most that of the
+    /// bounding boxes and at most the smaller area.
+    fn iou_bound(&self, o: &Frame) -> f64 {
+        let side = |c1: f64, e1: f64, c2: f64, e2: f64| {
+            ((c1 + e1).min(c2 + e2) - (c1 - e1).max(c2 - e2)).max(0.0)
+        };
+        let inter = (side(self.c.0, self.extent.0, o.c.0, o.extent.0)
+            * side(self.c.1, self.extent.1, o.c.1, o.extent.1))
+        .min(self.area.min(o.area));
+        inter / (self.area + o.area - inter)
     }
 }
 
@@ -65,8 +92,12 @@ fn fast_iou(a: &RBox, b: &RBox) -> f64 {
 /// Labels `boxes` against `gts`: best IoU ≥ `hi` → positive, < `lo` →
 /// negative, else ignored. With `low_quality`, every ground truth also
 /// claims the boxes that reach its highest IoU (so thin parts that no
-/// anchor overlaps well still get a positive). IoUs are computed once,
-/// only for overlapping pairs.
+/// anchor overlaps well still get a positive).
+///
+/// Exact IoUs (polygon clipping) are computed only where they can matter:
+/// for overlapping pairs whose IoU bound reaches `lo`, and, for the few
+/// ground truths that no box reaches `lo` with, for all their overlapping
+/// boxes. The labels are those of computing every IoU.
 pub fn match_boxes(
     boxes: &[RBox],
     gts: &[RBox],
@@ -78,18 +109,34 @@ pub fn match_boxes(
         return vec![Label::Negative; boxes.len()];
     }
     let gf: Vec<Frame> = gts.iter().map(Frame::new).collect();
-    // Per box: the (gt, IoU) pairs with IoU > 0.
+    let grid = GtGrid::new(&gf);
+    // Per box: the (gt, IoU) pairs with IoU ≥ lo (and > 0).
     let pairs: Vec<Vec<(usize, f64)>> = boxes
         .par_iter()
-        .map(|b| {
-            let f = Frame::new(b);
-            gf.iter()
-                .enumerate()
-                .filter(|(_, g)| f.overlaps(g))
-                .map(|(j, _)| (j, iou(b, &gts[j])))
-                .filter(|&(_, v)| v > 0.0)
-                .collect()
-        })
+        .enumerate()
+        .map_init(
+            || vec![usize::MAX; gts.len()],
+            |seen, (i, b)| {
+                let f = Frame::new(b);
+                let mut out = Vec::new();
+                grid.visit(&f, |j| {
+                    // One look per (box, gt) pair: `seen[j]` is the last
+                    // box that looked at gt j.
+                    if seen[j] == i {
+                        return;
+                    }
+                    seen[j] = i;
+                    let g = &gf[j];
+                    if f.overlaps(g) && f.iou_bound(g) >= lo {
+                        let v = iou(b, &gts[j]);
+                        if v > 0.0 && v >= lo {
+                            out.push((j, v));
+                        }
+                    }
+                });
+                out
+            },
+        )
         .collect();
     let mut labels: Vec<Label> = pairs
         .iter()
@@ -121,8 +168,119 @@ pub fn match_boxes(
                 }
             }
         }
+        for j in (0..gts.len()).filter(|&j| top[j] < lo) {
+            claim_best(boxes, &gts[j], &gf[j], j, &mut labels);
+        }
     }
     labels
+}
+
+/// Ground truths bucketed by the cells of a uniform grid that their
+/// bounding boxes cover, so that a box looks only at nearby ones.
+struct GtGrid {
+    x0: f64,
+    y0: f64,
+    cell: f64,
+    cols: usize,
+    rows: usize,
+    cells: Vec<Vec<usize>>,
+}
+
+impl GtGrid {
+    fn new(gf: &[Frame]) -> GtGrid {
+        let lo_x = gf
+            .iter()
+            .map(|g| g.c.0 - g.extent.0)
+            .fold(f64::MAX, f64::min);
+        let lo_y = gf
+            .iter()
+            .map(|g| g.c.1 - g.extent.1)
+            .fold(f64::MAX, f64::min);
+        let hi_x = gf
+            .iter()
+            .map(|g| g.c.0 + g.extent.0)
+            .fold(f64::MIN, f64::max);
+        let hi_y = gf
+            .iter()
+            .map(|g| g.c.1 + g.extent.1)
+            .fold(f64::MIN, f64::max);
+        let cell = 16.0f64.max((hi_x - lo_x).max(hi_y - lo_y) / 256.0);
+        let cols = ((hi_x - lo_x) / cell).floor() as usize + 1;
+        let rows = ((hi_y - lo_y) / cell).floor() as usize + 1;
+        let mut grid = GtGrid {
+            x0: lo_x,
+            y0: lo_y,
+            cell,
+            cols,
+            rows,
+            cells: vec![Vec::new(); cols * rows],
+        };
+        for (j, g) in gf.iter().enumerate() {
+            let (c0, c1, r0, r1) = grid.span(g).expect("a ground truth lies in its own grid");
+            for r in r0..=r1 {
+                for c in c0..=c1 {
+                    grid.cells[r * cols + c].push(j);
+                }
+            }
+        }
+        grid
+    }
+
+    /// The cell columns and rows that `f`'s bounding box covers, clamped
+    /// to the grid; `None` when it lies outside.
+    fn span(&self, f: &Frame) -> Option<(usize, usize, usize, usize)> {
+        let idx = |v: f64, o: f64| ((v - o) / self.cell).floor();
+        let (c0, c1) = (
+            idx(f.c.0 - f.extent.0, self.x0),
+            idx(f.c.0 + f.extent.0, self.x0),
+        );
+        let (r0, r1) = (
+            idx(f.c.1 - f.extent.1, self.y0),
+            idx(f.c.1 + f.extent.1, self.y0),
+        );
+        let (cm, rm) = ((self.cols - 1) as f64, (self.rows - 1) as f64);
+        if !(c1 >= 0.0 && r1 >= 0.0 && c0 <= cm && r0 <= rm) {
+            return None;
+        }
+        let clamp = |v: f64, m: f64| v.clamp(0.0, m) as usize;
+        Some((clamp(c0, cm), clamp(c1, cm), clamp(r0, rm), clamp(r1, rm)))
+    }
+
+    /// Calls `f` with every ground truth in the cells `b` covers (a ground
+    /// truth may come more than once).
+    fn visit(&self, b: &Frame, mut f: impl FnMut(usize)) {
+        if let Some((c0, c1, r0, r1)) = self.span(b) {
+            for r in r0..=r1 {
+                for c in c0..=c1 {
+                    self.cells[r * self.cols + c].iter().for_each(|&j| f(j));
+                }
+            }
+        }
+    }
+}
+
+/// Marks the boxes with the highest IoU > 0 with ground truth `j` as its
+/// positives.
+fn claim_best(boxes: &[RBox], gt: &RBox, gf: &Frame, j: usize, labels: &mut [Label]) {
+    let ious: Vec<f64> = boxes
+        .par_iter()
+        .map(|b| {
+            if Frame::new(b).overlaps(gf) {
+                iou(b, gt)
+            } else {
+                0.0
+            }
+        })
+        .collect();
+    let top = ious.iter().cloned().fold(0.0, f64::max);
+    if top <= 0.0 {
+        return;
+    }
+    for (k, &v) in ious.iter().enumerate() {
+        if v >= top - 1e-9 {
+            labels[k] = Label::Positive(j);
+        }
+    }
 }
 
 /// Picks at most `total` labelled boxes, at most `total · pos_fraction`
@@ -189,6 +347,67 @@ mod tests {
                     );
                 }
             }
+        }
+    }
+
+    /// Every IoU computed, the rule of the docs: the reference the
+    /// bounded matcher must agree with.
+    fn brute_force(boxes: &[RBox], gts: &[RBox], hi: f64, lo: f64) -> Vec<Label> {
+        let ious: Vec<Vec<f64>> = boxes
+            .iter()
+            .map(|b| gts.iter().map(|g| iou(b, g)).collect())
+            .collect();
+        let mut labels: Vec<Label> = ious
+            .iter()
+            .map(|row| {
+                let (j, v) = row.iter().cloned().enumerate().fold((0, 0.0), |acc, x| {
+                    if x.1 > acc.1 {
+                        x
+                    } else {
+                        acc
+                    }
+                });
+                if v >= hi {
+                    Label::Positive(j)
+                } else if v < lo {
+                    Label::Negative
+                } else {
+                    Label::Ignore
+                }
+            })
+            .collect();
+        for j in 0..gts.len() {
+            let top = ious.iter().map(|r| r[j]).fold(0.0, f64::max);
+            for (k, r) in ious.iter().enumerate() {
+                if top > 0.0 && r[j] >= top - 1e-9 {
+                    labels[k] = Label::Positive(j);
+                }
+            }
+        }
+        labels
+    }
+
+    #[test]
+    fn bounded_matching_agrees_with_every_iou_computed() {
+        use rand::Rng;
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let rbox = |rng: &mut rand_chacha::ChaCha8Rng, s: f64| {
+            RBox::new(
+                rng.gen_range(0.0..120.0),
+                rng.gen_range(0.0..120.0),
+                rng.gen_range(2.0..s),
+                rng.gen_range(2.0..s / 3.0),
+                rng.gen_range(-90.0..90.0),
+            )
+        };
+        for trial in 0..20 {
+            let gts: Vec<RBox> = (0..8).map(|_| rbox(&mut rng, 60.0)).collect();
+            let boxes: Vec<RBox> = (0..400).map(|_| rbox(&mut rng, 90.0)).collect();
+            assert_eq!(
+                match_boxes(&boxes, &gts, 0.6, 0.3, true),
+                brute_force(&boxes, &gts, 0.6, 0.3),
+                "trial {trial}"
+            );
         }
     }
 

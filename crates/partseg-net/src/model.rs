@@ -148,63 +148,100 @@ impl RpnHead {
     }
 }
 
-/// Outputs of the box-side heads for R RoIs.
+/// Outputs of the box head for R RoIs.
 pub struct BoxOutputs {
     /// `[R, classes + 1]`, background last.
     pub class_logits: Tensor<2>,
     /// `[R, 5]` class-agnostic deltas (ROI_BOX_WEIGHTS).
     pub deltas: Tensor<2>,
-    /// `[R, 2]`: u in the RoI frame, divided by √(w·h) of the RoI.
-    pub u: Tensor<2>,
-    /// `[R, K, 2]`: v-slots, same frame and scale.
-    pub v: Tensor<3>,
-    /// `[R, K]`: v-slot validity logits.
-    pub v_valid: Tensor<2>,
 }
 
-/// Two FC layers for class + box; a separate two-FC branch for the
-/// correlation head (u, v-slots, validity), both on 7×7 RoI features.
+/// Two FC layers, then class logits and box deltas, on 7×7 RoI features.
 #[derive(Module, Debug)]
 pub struct BoxHead {
     fc1: Linear,
     fc2: Linear,
     cls: Linear,
     deltas: Linear,
-    corr1: Linear,
-    corr2: Linear,
-    u: Linear,
-    v: Linear,
-    v_valid: Linear,
 }
 
 impl BoxHead {
     fn new(c: &NetConfig, device: &Device) -> Self {
         let din = c.fpn_channels * c.roi.box_pool * c.roi.box_pool;
         let d = c.roi.fc_dim;
-        let k = c.v_slots();
         BoxHead {
             fc1: LinearConfig::new(din, d).init(device),
             fc2: LinearConfig::new(d, d).init(device),
             cls: LinearConfig::new(d, c.num_classes + 1).init(device),
             deltas: LinearConfig::new(d, 5).init(device),
-            corr1: LinearConfig::new(din, d).init(device),
-            corr2: LinearConfig::new(d, d).init(device),
-            u: LinearConfig::new(d, 2).init(device),
-            v: LinearConfig::new(d, 2 * k).init(device),
-            v_valid: LinearConfig::new(d, k).init(device),
         }
     }
 
     pub fn forward(&self, pooled: Tensor<4>) -> BoxOutputs {
         let [r, c, p, q] = pooled.dims();
         let x = pooled.reshape([r, c * p * q]);
-        let h = relu(self.fc2.forward(relu(self.fc1.forward(x.clone()))));
-        let g = relu(self.corr2.forward(relu(self.corr1.forward(x))));
-        let v = self.v.forward(g.clone());
-        let k = v.dims()[1] / 2;
+        let h = relu(self.fc2.forward(relu(self.fc1.forward(x))));
         BoxOutputs {
             class_logits: self.cls.forward(h.clone()),
             deltas: self.deltas.forward(h),
+        }
+    }
+}
+
+/// Outputs of the correlation head for R parts, in the frame of the box
+/// each part's features were pooled from, divided by its √(w·h).
+pub struct CorrOutputs {
+    /// `[R, 2]`: u.
+    pub u: Tensor<2>,
+    /// `[R, K, 2]`: v-slots.
+    pub v: Tensor<3>,
+    /// `[R, K]`: v-slot validity logits.
+    pub v_valid: Tensor<2>,
+}
+
+/// The correlation head: two FC layers on the part's own 7×7 features
+/// beside 7×7 features of a context square around it
+/// ([`crate::detector::context_box`]). A part alone rarely shows where its
+/// siblings lie (an L's arm does not show which side the other arm is
+/// on); the context square does. It runs on positives in training and on
+/// the kept detections at inference, not on every RoI.
+#[derive(Module, Debug)]
+pub struct CorrHead {
+    fc1: Linear,
+    fc2: Linear,
+    u: Linear,
+    v: Linear,
+    v_valid: Linear,
+}
+
+impl CorrHead {
+    fn new(c: &NetConfig, device: &Device) -> Self {
+        let din = 2 * c.fpn_channels * c.roi.box_pool * c.roi.box_pool;
+        let d = c.roi.fc_dim;
+        let k = c.v_slots();
+        CorrHead {
+            fc1: LinearConfig::new(din, d).init(device),
+            fc2: LinearConfig::new(d, d).init(device),
+            u: LinearConfig::new(d, 2).init(device),
+            v: LinearConfig::new(d, 2 * k).init(device),
+            v_valid: LinearConfig::new(d, k).init(device),
+        }
+    }
+
+    /// `part` and `context`: `[R, F, P, P]` each.
+    pub fn forward(&self, part: Tensor<4>, context: Tensor<4>) -> CorrOutputs {
+        let [r, c, p, q] = part.dims();
+        let x = Tensor::cat(
+            vec![
+                part.reshape([r, c * p * q]),
+                context.reshape([r, c * p * q]),
+            ],
+            1,
+        );
+        let g = relu(self.fc2.forward(relu(self.fc1.forward(x))));
+        let v = self.v.forward(g.clone());
+        let k = v.dims()[1] / 2;
+        CorrOutputs {
             u: self.u.forward(g.clone()),
             v: v.reshape([r, k, 2]),
             v_valid: self.v_valid.forward(g),
@@ -259,6 +296,7 @@ pub struct PartNet {
     pub backbone: Backbone,
     pub rpn: RpnHead,
     pub box_head: BoxHead,
+    pub corr_head: CorrHead,
     pub mask_head: MaskHead,
 }
 
@@ -268,6 +306,7 @@ impl PartNet {
             backbone: Backbone::new(c, device),
             rpn: RpnHead::new(c, device),
             box_head: BoxHead::new(c, device),
+            corr_head: CorrHead::new(c, device),
             mask_head: MaskHead::new(c, device),
         }
     }
@@ -291,8 +330,12 @@ mod tests {
         assert_eq!(rpn[1].1.dims(), [2, a * 96, 5]);
         let out = net.box_head.forward(Tensor::zeros([5, 32, 7, 7], &d));
         assert_eq!(out.class_logits.dims(), [5, 4]);
-        assert_eq!(out.v.dims(), [5, 3, 2]);
-        assert_eq!(out.v_valid.dims(), [5, 3]);
+        assert_eq!(out.deltas.dims(), [5, 5]);
+        let z = || Tensor::zeros([5, 32, 7, 7], &d);
+        let corr = net.corr_head.forward(z(), z());
+        assert_eq!(corr.u.dims(), [5, 2]);
+        assert_eq!(corr.v.dims(), [5, 3, 2]);
+        assert_eq!(corr.v_valid.dims(), [5, 3]);
         assert_eq!(
             net.mask_head
                 .forward(Tensor::zeros([5, 32, 14, 14], &d))

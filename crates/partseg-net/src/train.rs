@@ -5,8 +5,10 @@
 //!
 //! Learning rate: the paper trains detectron2 with Adam at 5e-3 and weight
 //! decay 1e-4 on a GPU with pretrained-scale batches; from scratch with
-//! batches of 2–4 crops, Adam at 5e-3 diverges, so the default is 1e-3
-//! (a 200-step linear warm-up, ×0.1 at 80% of the run), decay 1e-4.
+//! batches of 2–4 crops, Adam at 5e-3 diverges. 2e-3 (a 200-step linear
+//! warm-up, ×0.1 at 80% of the run, decay 1e-4) beat 1e-3 in a 12-minute
+//! run on the L-connector (instance AP50 0.17 vs 0.13, part AP50 0.63 vs
+//! 0.55 at ~800 steps), so it is the default.
 
 use crate::checkpoint::{self, Model, ModelInfo};
 use crate::data::{batches, Scene, TrainSet};
@@ -50,7 +52,7 @@ impl Default for TrainOptions {
             steps: 1000,
             time_limit: None,
             batch: 2,
-            lr: 1e-3,
+            lr: 2e-3,
             weight_decay: 1e-4,
             clip_norm: 10.0,
             warmup: 200,
@@ -85,13 +87,16 @@ pub trait Observer {
 pub struct Quiet;
 impl Observer for Quiet {}
 
-fn lr_at(o: &TrainOptions, step: usize) -> f64 {
+/// The learning rate at `step`, `elapsed` into this run: warm-up, then
+/// ×0.1 from 80% of the steps or of the time limit, whichever comes
+/// first — a run cut by `--minutes` still gets its low-rate phase.
+fn lr_at(o: &TrainOptions, step: usize, elapsed: Duration) -> f64 {
     let warm = ((step + 1) as f64 / o.warmup.max(1) as f64).min(1.0);
-    let decay = if step as f64 >= 0.8 * o.steps as f64 {
-        0.1
-    } else {
-        1.0
-    };
+    let late_step = step as f64 >= 0.8 * o.steps as f64;
+    let late_time = o
+        .time_limit
+        .is_some_and(|l| elapsed.as_secs_f64() >= 0.8 * l.as_secs_f64());
+    let decay = if late_step || late_time { 0.1 } else { 1.0 };
     o.lr * warm * decay
 }
 
@@ -153,13 +158,14 @@ impl Trainer {
         })
     }
 
-    /// One optimisation step on `batch`.
+    /// One optimisation step on `batch`, `elapsed` into this run.
     pub fn step(
         &mut self,
         batch: &[crate::detector::TrainImage],
+        elapsed: Duration,
         rng: &mut impl rand::Rng,
     ) -> (LossParts, f64) {
-        let lr = lr_at(&self.opts, self.info.step);
+        let lr = lr_at(&self.opts, self.info.step, elapsed);
         let refs: Vec<_> = batch.iter().collect();
         let (loss, parts) = train_loss(&self.net, &self.info.config, &refs, rng);
         let grads = GradientsParams::from_grads(loss.backward(), &self.net);
@@ -198,7 +204,7 @@ impl Trainer {
             let batch = rx
                 .recv()
                 .map_err(|_| anyhow::anyhow!("the data loader stopped"))?;
-            let (losses, lr) = self.step(&batch, &mut rng);
+            let (losses, lr) = self.step(&batch, t0.elapsed(), &mut rng);
             obs.step(&StepReport {
                 step: self.info.step,
                 total: o.steps,
@@ -245,4 +251,30 @@ pub fn load_val_set(dir: &Path) -> Result<ValSet> {
         gt: ds.coco,
         images,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn learning_rate_warms_up_then_decays_by_steps_or_time() {
+        let o = TrainOptions {
+            steps: 1000,
+            warmup: 100,
+            lr: 1.0,
+            time_limit: Some(Duration::from_secs(100)),
+            ..TrainOptions::default()
+        };
+        let at = |step, secs| lr_at(&o, step, Duration::from_secs(secs));
+        assert!((at(49, 0) - 0.5).abs() < 1e-12);
+        assert_eq!(at(500, 10), 1.0);
+        assert!((at(800, 10) - 0.1).abs() < 1e-12, "80% of the steps");
+        assert!((at(300, 80) - 0.1).abs() < 1e-12, "80% of the time");
+        let no_limit = TrainOptions {
+            time_limit: None,
+            ..o
+        };
+        assert_eq!(lr_at(&no_limit, 300, Duration::from_secs(10_000)), 1.0);
+    }
 }

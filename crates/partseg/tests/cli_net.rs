@@ -143,11 +143,12 @@ fn train_segment_resume_and_clear_errors() {
         "{e}"
     );
     let mut info = info.clone();
+    let version = info["version"].clone();
     info["version"] = 99.into();
     std::fs::write(fake.join("model.json"), info.to_string()).unwrap();
     let e = fails(&["segment", "--model", s(&fake), s(&img), "--out", s(&out2)]);
     assert!(e.contains("version 99"), "{e}");
-    info["version"] = 1.into();
+    info["version"] = version;
     std::fs::write(fake.join("model.json"), info.to_string()).unwrap();
     std::fs::write(fake.join("weights.safetensors"), b"garbage").unwrap();
     let e = fails(&["segment", "--model", s(&fake), s(&img), "--out", s(&out2)]);

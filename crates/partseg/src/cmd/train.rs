@@ -37,7 +37,7 @@ pub struct Args {
     #[arg(long, default_value_t = 2)]
     pub batch: usize,
     /// Adam learning rate after warm-up.
-    #[arg(long, default_value_t = 1e-3)]
+    #[arg(long, default_value_t = 2e-3)]
     pub lr: f64,
     /// Validate and write the model every this many steps (0: at the end only).
     #[arg(long, default_value_t = 500)]

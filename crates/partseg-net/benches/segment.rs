@@ -1,0 +1,100 @@
+//! `segment` latency per 640×480 image with 40 objects (the six catalog
+//! objects mixed), split into network / paste / aggregate, medians over
+//! scenes after a warm-up, with the backbone + RPN forward alone as the
+//! same-process baseline. Run: `cargo bench -p partseg-net --bench segment
+//! [-- MODEL]` (default: the shipped `models/default`).
+
+use partseg_core::aggregate::Params;
+use partseg_core::bench::{median_secs, print_table};
+use partseg_core::synth::{catalog_classes, Generator, SynthConfig};
+use partseg_net::checkpoint;
+use partseg_net::detector::normalise;
+use std::path::PathBuf;
+
+const OBJECTS: [&str; 6] = [
+    "t-screw",
+    "wrench",
+    "tri-sleeve",
+    "l-connector",
+    "valve",
+    "handle",
+];
+const SCENES: u64 = 8;
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+fn main() -> anyhow::Result<()> {
+    let model_dir = std::env::args()
+        .skip(1)
+        .find(|a| !a.starts_with("--"))
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../models/default"));
+    let device = partseg_net::device();
+    let model = checkpoint::load(&model_dir, &device)?;
+    let names: Vec<String> = OBJECTS.iter().map(|s| s.to_string()).collect();
+    let generator = Generator::new(
+        SynthConfig {
+            per_scene: (40, 40),
+            mixed: true,
+            seed: 4242,
+            ..SynthConfig::default()
+        },
+        catalog_classes(&names)?,
+        Vec::new(),
+    )?;
+    let params = Params::default();
+    let (mut net, mut paste, mut agg, mut total, mut base) =
+        (vec![], vec![], vec![], vec![], vec![]);
+    let (mut parts, mut instances) = (0, 0);
+    for i in 0..SCENES {
+        let img = generator.scene(i).image;
+        // Warm-up: the first pass allocates the network's buffers.
+        partseg_net::infer::segment(&model, &img, &params);
+        let s = partseg_net::infer::segment(&model, &img, &params);
+        let t = s.timings;
+        net.push(t.network);
+        paste.push(t.paste);
+        agg.push(t.aggregate);
+        total.push(t.network + t.paste + t.aggregate);
+        parts += s.parts.len();
+        instances += s.instances.len();
+        let px: Vec<f32> = img.as_raw().iter().map(|&v| normalise(v)).collect();
+        base.push(median_secs(3, || {
+            let x = burn::tensor::Tensor::<4>::from_data(
+                burn::tensor::TensorData::new(px.clone(), [1, 1, 480, 640]),
+                &device,
+            );
+            let r = model.net.rpn.forward(&model.net.backbone.forward(x));
+            std::hint::black_box(r[0].0.clone().into_data());
+        }));
+    }
+    let b = median(base);
+    let row = |name: &str, v: Vec<f64>| {
+        let m = median(v);
+        vec![
+            name.to_string(),
+            format!("{:.1}", 1e3 * m),
+            format!("{:.2}", m / b),
+        ]
+    };
+    println!(
+        "segment, 640x480, 40 objects, {SCENES} scenes ({:.0} parts, {:.0} instances a scene), model {}",
+        parts as f64 / SCENES as f64,
+        instances as f64 / SCENES as f64,
+        model_dir.display()
+    );
+    print_table(
+        &["stage", "median ms", "x backbone+RPN"],
+        &[
+            row("backbone+RPN (baseline)", vec![b]),
+            row("network", net),
+            row("paste", paste),
+            row("aggregate", agg),
+            row("total", total),
+        ],
+    );
+    Ok(())
+}
