@@ -218,6 +218,20 @@ impl Prepared {
         }
     }
 
+    /// Whether the IoU exceeds `thresh`, clipping only when an upper bound
+    /// of the IoU (the bounds' intersection, at most the smaller area, over
+    /// the union that would give) exceeds it: NMS of dense proposals
+    /// compares many near but barely overlapping pairs.
+    fn iou_exceeds(&self, o: &Prepared, thresh: f64) -> bool {
+        let (a, b) = (self.bounds, o.bounds);
+        let w = (a[2].min(b[2]) - a[0].max(b[0])).max(0.0);
+        let h = (a[3].min(b[3]) - a[1].max(b[1])).max(0.0);
+        let inter = (w * h).min(self.area.min(o.area));
+        let bound = inter / (self.area + o.area - inter);
+        // NaN areas fail this test and are never suppressed, as with iou().
+        bound > thresh && self.iou(o) > thresh
+    }
+
     /// IoU, 0 for (near) zero or NaN areas; boxes whose bounds do not meet
     /// are rejected before any clipping.
     fn iou(&self, o: &Prepared) -> f64 {
@@ -310,9 +324,9 @@ pub fn nms(boxes: &[RBox], scores: &[f64], thresh: f64) -> Vec<usize> {
     let prepared: Vec<Prepared> = boxes.iter().map(Prepared::new).collect();
     let mut keep: Vec<usize> = Vec::new();
     for i in order {
-        if keep
+        if !keep
             .iter()
-            .all(|&k| prepared[k].iou(&prepared[i]) <= thresh)
+            .any(|&k| prepared[k].iou_exceeds(&prepared[i], thresh))
         {
             keep.push(i);
         }
@@ -467,6 +481,37 @@ mod tests {
         }
         let far = RBox::new(1e7, 1e7, 3.0, 1.0, 33.0);
         assert!(close(iou(&far, &far), 1.0, 1e-9));
+    }
+
+    #[test]
+    fn bounded_nms_equals_nms_by_every_iou() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        for _ in 0..20 {
+            let boxes: Vec<RBox> = (0..150)
+                .map(|_| {
+                    RBox::new(
+                        rng.gen_range(0.0..100.0),
+                        rng.gen_range(0.0..100.0),
+                        rng.gen_range(3.0..60.0),
+                        rng.gen_range(3.0..20.0),
+                        rng.gen_range(-90.0..90.0),
+                    )
+                })
+                .collect();
+            let scores: Vec<f64> = (0..150).map(|_| rng.gen()).collect();
+            for thresh in [0.1, 0.5, 0.7] {
+                let mut order: Vec<usize> = (0..150).collect();
+                order.sort_by(|&i, &j| scores[j].total_cmp(&scores[i]));
+                let mut want: Vec<usize> = Vec::new();
+                for i in order {
+                    if want.iter().all(|&k| iou(&boxes[k], &boxes[i]) <= thresh) {
+                        want.push(i);
+                    }
+                }
+                assert_eq!(nms(&boxes, &scores, thresh), want, "thresh {thresh}");
+            }
+        }
     }
 
     #[test]

@@ -28,7 +28,7 @@ use crate::losses::{bce_with_logits, cross_entropy, smooth_l1};
 use crate::matcher::{match_boxes, sample, Label};
 use crate::model::PartNet;
 use crate::proposals::{deltas_at, proposals, LevelOutput};
-use crate::roi_align::RoiAlignRotated;
+use crate::roi_align::{CpuMap, RoiAlignRotated};
 use burn::tensor::activation::{sigmoid, softmax};
 use burn::tensor::{Device, Int, Tensor, TensorData};
 use partseg_core::mask::Mask;
@@ -179,6 +179,33 @@ fn pool(
         inv[i] = k;
     }
     pooled.select(0, ints(&inv, &device))
+}
+
+/// [`pool`] at inference, from CPU copies of the FPN maps
+/// ([`CpuMap`]): the same values, without gather tensors or gradients.
+fn pool_cpu(
+    maps: &[CpuMap],
+    strides: &[f64],
+    spec: &AnchorSpec,
+    boxes: &[RBox],
+    op: RoiAlignRotated,
+    device: &Device,
+) -> Tensor<4> {
+    let (c, p) = (maps[0].channels(), op.size);
+    let per_roi = c * p * p;
+    let mut out = vec![0.0f32; boxes.len() * per_roi];
+    for (l, map) in maps.iter().enumerate() {
+        let idx: Vec<usize> = (0..boxes.len())
+            .filter(|&i| level_of(&boxes[i], spec) == l)
+            .collect();
+        let arr: Vec<[f64; 5]> = idx.iter().map(|&i| boxes[i].to_array()).collect();
+        let pooled = op.pool_cpu(map, &arr, strides[l]);
+        for (k, &i) in idx.iter().enumerate() {
+            out[i * per_roi..(i + 1) * per_roi]
+                .copy_from_slice(&pooled[k * per_roi..(k + 1) * per_roi]);
+        }
+    }
+    tensor(out, [boxes.len(), c, p, p], device)
 }
 
 /// Everything the RPN gives for a batch, on the CPU, per image and level.
@@ -627,9 +654,9 @@ pub fn detect(
         size: cfg.roi.box_pool,
         sampling: cfg.roi.sampling,
     };
-    let out = net
-        .box_head
-        .forward(pool(&feats, &strides, &cfg.anchors, &props, box_op));
+    let maps: Vec<CpuMap> = feats.iter().map(CpuMap::new).collect();
+    let pool = |boxes: &[RBox], op| pool_cpu(&maps, &strides, &cfg.anchors, boxes, op, &device);
+    let out = net.box_head.forward(pool(&props, box_op));
     let nc = cfg.num_classes;
     let scores = floats(softmax(out.class_logits, 1));
     let deltas = floats(out.deltas);
@@ -668,18 +695,11 @@ pub fn detect(
         size: cfg.roi.mask_pool,
         sampling: cfg.roi.sampling,
     };
-    let probs = floats(sigmoid(net.mask_head.forward(pool(
-        &feats,
-        &strides,
-        &cfg.anchors,
-        &boxes,
-        mask_op,
-    ))));
+    let probs = floats(sigmoid(net.mask_head.forward(pool(&boxes, mask_op))));
     let ctx: Vec<RBox> = boxes.iter().map(|b| context_box(cfg, b)).collect();
-    let corr = net.corr_head.forward(
-        pool(&feats, &strides, &cfg.anchors, &boxes, box_op),
-        pool(&feats, &strides, &cfg.anchors, &ctx, box_op),
-    );
+    let corr = net
+        .corr_head
+        .forward(pool(&boxes, box_op), pool(&ctx, box_op));
     let (u, v, valid) = (
         floats(corr.u),
         floats(corr.v),

@@ -94,6 +94,67 @@ impl RoiAlignRotated {
     }
 }
 
+/// A `[1, C, H, W]` feature map copied to the CPU channels-last, for
+/// pooling at inference without building gather tensors: each bilinear
+/// corner then reads C contiguous values.
+pub struct CpuMap {
+    c: usize,
+    h: usize,
+    w: usize,
+    hwc: Vec<f32>,
+}
+
+impl CpuMap {
+    pub fn new(features: &Tensor<4>) -> CpuMap {
+        let [_, c, h, w] = features.dims();
+        let chw = features
+            .clone()
+            .into_data()
+            .convert::<f32>()
+            .try_to_vec::<f32>()
+            .expect("f32 features");
+        let mut hwc = vec![0.0; c * h * w];
+        for ch in 0..c {
+            for (i, &v) in chw[ch * h * w..(ch + 1) * h * w].iter().enumerate() {
+                hwc[i * c + ch] = v;
+            }
+        }
+        CpuMap { c, h, w, hwc }
+    }
+
+    pub fn channels(&self) -> usize {
+        self.c
+    }
+}
+
+impl RoiAlignRotated {
+    /// [`RoiAlignRotated::pool`] on a [`CpuMap`], without gradients:
+    /// `[R, C, size, size]` values, row-major.
+    pub fn pool_cpu(&self, map: &CpuMap, boxes: &[[f64; 5]], stride: f64) -> Vec<f32> {
+        let (c, p) = (map.c, self.size);
+        let (idx, wts) = self.corners(boxes, stride, map.h, map.w);
+        let per_bin = 4 * self.sampling * self.sampling;
+        let mut out = vec![0.0f32; boxes.len() * c * p * p];
+        let mut acc = vec![0.0f32; c];
+        for bin in 0..boxes.len() * p * p {
+            acc.iter_mut().for_each(|a| *a = 0.0);
+            for k in bin * per_bin..(bin + 1) * per_bin {
+                let wt = wts[k];
+                if wt != 0.0 {
+                    let cell = &map.hwc[idx[k] as usize * c..(idx[k] as usize + 1) * c];
+                    acc.iter_mut().zip(cell).for_each(|(a, &v)| *a += wt * v);
+                }
+            }
+            // bin = roi · P² + cell of the P×P grid.
+            let (roi, cell) = (bin / (p * p), bin % (p * p));
+            for (ch, &a) in acc.iter().enumerate() {
+                out[(roi * c + ch) * p * p + cell] = a;
+            }
+        }
+        out
+    }
+}
+
 /// detectron2's `bilinear_interpolate` rule: the four corner cells and
 /// weights of point `(x, y)` (cell centres at integers); beyond
 /// `[−1, W] × [−1, H]` all weights are 0, otherwise the point is clamped
@@ -174,6 +235,36 @@ mod tests {
         ];
         for (a, b) in out.iter().zip(expect) {
             assert!((a - b).abs() < 1e-4, "{out:?} vs {expect:?}");
+        }
+    }
+
+    #[test]
+    fn cpu_pooling_equals_tensor_pooling() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let (c, h, w) = (3, 9, 13);
+        let v: Vec<f32> = (0..c * h * w).map(|_| rng.gen_range(-1.0..1.0)).collect();
+        let f = Tensor::<4>::from_data(TensorData::new(v, [1, c, h, w]), &device());
+        let boxes: Vec<[f64; 5]> = (0..6)
+            .map(|_| {
+                [
+                    rng.gen_range(-10.0..60.0),
+                    rng.gen_range(-10.0..40.0),
+                    rng.gen_range(2.0..50.0),
+                    rng.gen_range(2.0..30.0),
+                    rng.gen_range(-180.0..180.0),
+                ]
+            })
+            .collect();
+        let op = RoiAlignRotated {
+            size: 3,
+            sampling: 2,
+        };
+        let want = to_vec(op.pool(f.clone(), &boxes, 4.0));
+        let got = op.pool_cpu(&CpuMap::new(&f), &boxes, 4.0);
+        assert_eq!(got.len(), want.len());
+        for (g, w) in got.iter().zip(&want) {
+            assert!((g - w).abs() < 1e-5, "{g} vs {w}");
         }
     }
 
