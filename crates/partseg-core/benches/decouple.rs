@@ -4,16 +4,8 @@
 
 use partseg_core::bench::{median_secs, print_table};
 use partseg_core::decouple::{decouple, Params};
+use partseg_core::synth::catalog::PAPER_OBJECTS;
 use partseg_core::synth::{catalog_classes, Generator, SynthConfig};
-
-const OBJECTS: [&str; 6] = [
-    "t-screw",
-    "wrench",
-    "tri-sleeve",
-    "l-connector",
-    "valve",
-    "handle",
-];
 
 fn main() -> anyhow::Result<()> {
     let params = Params::default();
@@ -24,7 +16,7 @@ fn main() -> anyhow::Result<()> {
     };
     let mut rows = Vec::new();
     let mut all = Vec::new();
-    for name in OBJECTS {
+    for name in PAPER_OBJECTS {
         let generator = Generator::new(
             cfg.clone(),
             catalog_classes(&[name.to_string()])?,

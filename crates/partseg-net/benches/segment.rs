@@ -6,19 +6,12 @@
 
 use partseg_core::aggregate::Params;
 use partseg_core::bench::{median_secs, print_table};
+use partseg_core::synth::catalog::PAPER_OBJECTS;
 use partseg_core::synth::{catalog_classes, Generator, SynthConfig};
 use partseg_net::checkpoint;
 use partseg_net::detector::normalise;
 use std::path::PathBuf;
 
-const OBJECTS: [&str; 6] = [
-    "t-screw",
-    "wrench",
-    "tri-sleeve",
-    "l-connector",
-    "valve",
-    "handle",
-];
 const SCENES: u64 = 8;
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -34,7 +27,7 @@ fn main() -> anyhow::Result<()> {
         .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../models/default"));
     let device = partseg_net::device();
     let model = checkpoint::load(&model_dir, &device)?;
-    let names: Vec<String> = OBJECTS.iter().map(|s| s.to_string()).collect();
+    let names: Vec<String> = PAPER_OBJECTS.iter().map(|s| s.to_string()).collect();
     let generator = Generator::new(
         SynthConfig {
             per_scene: (40, 40),

@@ -140,19 +140,7 @@ pub fn match_boxes(
         .collect();
     let mut labels: Vec<Label> = pairs
         .iter()
-        .map(|ps| {
-            let (j, v) = ps
-                .iter()
-                .cloned()
-                .fold((0, 0.0), |acc, x| if x.1 > acc.1 { x } else { acc });
-            if v >= hi {
-                Label::Positive(j)
-            } else if v < lo {
-                Label::Negative
-            } else {
-                Label::Ignore
-            }
-        })
+        .map(|ps| threshold(ps.iter().cloned(), hi, lo))
         .collect();
     if low_quality {
         let mut top = vec![0.0f64; gts.len()];
@@ -259,6 +247,19 @@ impl GtGrid {
     }
 }
 
+/// The label of a box from its (ground truth, IoU) pairs: the best IoU
+/// against the thresholds.
+fn threshold(pairs: impl Iterator<Item = (usize, f64)>, hi: f64, lo: f64) -> Label {
+    let (j, v) = pairs.fold((0, 0.0), |acc, x| if x.1 > acc.1 { x } else { acc });
+    if v >= hi {
+        Label::Positive(j)
+    } else if v < lo {
+        Label::Negative
+    } else {
+        Label::Ignore
+    }
+}
+
 /// Marks the boxes with the highest IoU > 0 with ground truth `j` as its
 /// positives.
 fn claim_best(boxes: &[RBox], gt: &RBox, gf: &Frame, j: usize, labels: &mut [Label]) {
@@ -359,22 +360,7 @@ mod tests {
             .collect();
         let mut labels: Vec<Label> = ious
             .iter()
-            .map(|row| {
-                let (j, v) = row.iter().cloned().enumerate().fold((0, 0.0), |acc, x| {
-                    if x.1 > acc.1 {
-                        x
-                    } else {
-                        acc
-                    }
-                });
-                if v >= hi {
-                    Label::Positive(j)
-                } else if v < lo {
-                    Label::Negative
-                } else {
-                    Label::Ignore
-                }
-            })
+            .map(|row| threshold(row.iter().cloned().enumerate(), hi, lo))
             .collect();
         for j in 0..gts.len() {
             let top = ious.iter().map(|r| r[j]).fold(0.0, f64::max);

@@ -92,6 +92,16 @@ const CAST_IRON: Finish = Finish {
     gloss: 0.7,
 };
 
+/// The paper's six objects (its Table II), the first six of [`CATALOG`].
+pub const PAPER_OBJECTS: [&str; 6] = [
+    "t-screw",
+    "wrench",
+    "tri-sleeve",
+    "l-connector",
+    "valve",
+    "handle",
+];
+
 /// The catalog, in `--list` order.
 pub const CATALOG: &[CatalogEntry] = &[
     CatalogEntry {
@@ -403,4 +413,15 @@ fn bushing(j: &mut Jitter) -> Shape {
         Profile::Flat { bevel: 3.0 },
     );
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn paper_objects_lead_the_catalog() {
+        let names: Vec<&str> = CATALOG.iter().take(6).map(|e| e.name).collect();
+        assert_eq!(names, PAPER_OBJECTS);
+    }
 }
