@@ -380,8 +380,8 @@ pub fn load_results(path: &Path) -> Result<Vec<ResultEntry>> {
     Ok(results)
 }
 
-/// Finds the ground-truth image and checks the category of result entries:
-/// by `file_name` when the entry has one, else by `image_id`.
+/// Finds the ground-truth image of result entries: by `file_name` when the
+/// entry has one, else by `image_id`.
 pub struct ResultResolver<'a> {
     by_id: HashMap<u64, &'a ImageInfo>,
     by_name: HashMap<&'a str, &'a ImageInfo>,
@@ -413,14 +413,19 @@ impl<'a> ResultResolver<'a> {
                 .get(&r.image_id)
                 .ok_or(format!("unknown image id {}", r.image_id))?,
         };
-        if !self.cats.contains(&r.category_id) {
-            return Err(format!("unknown category id {}", r.category_id));
-        }
         Ok(img)
+    }
+
+    /// Whether the ground truth has the entry's category. COCOeval
+    /// evaluates the ground truth's categories only and ignores results of
+    /// others (a model of six objects scored on a set of one), and so does
+    /// [`crate::eval::evaluate`].
+    pub fn has_category(&self, r: &ResultEntry) -> bool {
+        self.cats.contains(&r.category_id)
     }
 }
 
-/// Checks results against their ground truth: known images and categories
+/// Checks results against their ground truth: known images
 /// ([`ResultResolver`]) and masks the size of their image. `path` names the
 /// results file in errors.
 pub fn check_results(path: &Path, results: &[ResultEntry], gt: &Dataset) -> Result<()> {

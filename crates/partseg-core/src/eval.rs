@@ -150,12 +150,15 @@ fn class_names(gt: &Dataset) -> Vec<(String, u64)> {
         .collect()
 }
 
-/// Checks every result against the ground truth and decodes its mask.
+/// Checks every result against the ground truth and decodes its mask;
+/// results of categories the ground truth lacks are left out, as COCOeval
+/// does ([`ResultResolver::has_category`]).
 fn resolve(gt: &Dataset, results: &[ResultEntry]) -> Result<Vec<Det>> {
     let resolver = ResultResolver::new(gt);
     results
         .par_iter()
         .enumerate()
+        .filter(|(_, r)| resolver.has_category(r))
         .map(|(i, r)| {
             let img = resolver.image(r).map_err(|e| anyhow!("result {i}: {e}"))?;
             if !r.score.is_finite() {

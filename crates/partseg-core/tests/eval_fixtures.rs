@@ -110,14 +110,25 @@ fn perfect_and_empty_predictions() {
 }
 
 #[test]
-fn bad_results_are_errors_naming_the_result() {
+fn bad_results_are_errors_naming_the_result_and_other_categories_are_ignored() {
     let (gt, dt, _) = load("mixed");
-    let mut bad = dt.clone();
-    bad[3].category_id = 42;
-    let e = evaluate(&gt, &bad, 100).unwrap_err().to_string();
-    assert!(
-        e.contains("result 3") && e.contains("unknown category id 42"),
-        "{e}"
+    // A result of a category the ground truth lacks is left out, as
+    // COCOeval does: the summary is that of the other results.
+    let mut other = dt.clone();
+    other[3].category_id = 42;
+    let without: Vec<ResultEntry> = dt
+        .iter()
+        .enumerate()
+        .filter(|&(i, _)| i != 3)
+        .map(|(_, r)| r.clone())
+        .collect();
+    let (a, b) = (
+        evaluate(&gt, &other, 100).unwrap(),
+        evaluate(&gt, &without, 100).unwrap(),
+    );
+    assert_eq!(
+        (a.average.ap, a.average.miou),
+        (b.average.ap, b.average.miou)
     );
     let mut bad = dt.clone();
     bad[0].image_id = 77;

@@ -152,6 +152,7 @@ fn written_dataset_loads_and_decodes_to_the_scene_masks() {
         assert_eq!(a.area, inst.visible.area() as f64);
         let f = a.visible_fraction.unwrap();
         assert_eq!(a.iscrowd, (f < 0.15) as u8);
+        // All catalog classes in catalog order: class k is catalog number k + 1.
         assert_eq!(a.category_id, inst.class as u64 + 1);
         let rb = partseg_core::rbox::RBox::from_array(a.rbox.unwrap());
         assert_eq!(
@@ -161,4 +162,34 @@ fn written_dataset_loads_and_decodes_to_the_scene_masks() {
     }
     let img = partseg_core::fsio::load_gray(&loaded.image_path(&loaded.coco.images[1])).unwrap();
     assert_eq!(img.as_raw(), scene.image.as_raw());
+}
+
+#[test]
+fn catalog_objects_keep_their_catalog_number_as_category_id() {
+    let names = |v: &[&str]| v.iter().map(|s| s.to_string()).collect::<Vec<_>>();
+    let cfg = SynthConfig {
+        per_scene: (3, 3),
+        ..SynthConfig::default()
+    };
+    let g = Generator::new(
+        cfg.clone(),
+        synth::catalog_classes(&names(&["valve"])).unwrap(),
+        Vec::new(),
+    )
+    .unwrap();
+    assert_eq!(g.category_id(0), 5);
+    let dir = tempfile::tempdir().unwrap();
+    let ds = g.write_dataset(1, dir.path(), &|| {}).unwrap();
+    assert_eq!(
+        (ds.categories[0].id, ds.categories[0].name.as_str()),
+        (5, "valve")
+    );
+    assert!(ds.annotations.iter().all(|a| a.category_id == 5));
+    let g = Generator::new(
+        cfg,
+        synth::catalog_classes(&names(&["handle", "t-screw"])).unwrap(),
+        Vec::new(),
+    )
+    .unwrap();
+    assert_eq!((g.category_id(0), g.category_id(1)), (6, 1));
 }

@@ -35,6 +35,8 @@ fn png_templates_paste_with_consistent_masks() {
         ..SynthConfig::default()
     };
     let g = Generator::new(cfg, classes, Vec::new()).unwrap();
+    // Template classes are numbered after the eight catalog objects.
+    assert_eq!(g.category_id(0), 9);
     let scene = g.scene(0);
     assert_eq!(scene.instances.len(), 30);
     let mut seen = std::collections::HashSet::new();

@@ -93,11 +93,22 @@ fn edited_results(dir: &Path, edit: impl Fn(&mut serde_json::Value)) -> PathBuf 
 }
 
 #[test]
-fn unknown_category_or_image_in_results() {
+fn unknown_image_in_results_fails_other_categories_are_ignored() {
     let dir = tempfile::tempdir().unwrap();
     let p = edited_results(dir.path(), |r| r["category_id"] = 99.into());
-    let err = fails(&fixture("gt.json"), &p, &p);
-    assert!(err.contains("result 2: unknown category id 99"), "{err}");
+    let out = Command::new(env!("CARGO_BIN_EXE_partseg"))
+        .args(["eval", "--gt"])
+        .arg(fixture("gt.json"))
+        .arg("--pred")
+        .arg(&p)
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("note: 1 results of categories not in"),
+        "{err}"
+    );
     let p = edited_results(dir.path(), |r| r["image_id"] = 12345.into());
     let err = fails(&fixture("gt.json"), &p, &p);
     assert!(err.contains("unknown image id 12345"), "{err}");

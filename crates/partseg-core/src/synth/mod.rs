@@ -251,6 +251,22 @@ impl Generator {
         scene::compose(&spec, class, &mut rng)
     }
 
+    /// The COCO category id of class `k`: a catalog object's number in the
+    /// catalog (t-screw 1 … bushing 8), so that every synth set of catalog
+    /// objects shares ids whichever of them it holds (a model trained on
+    /// six objects scores on a set of one); template classes come after the
+    /// catalog (`CATALOG.len() + 1 + k`).
+    pub fn category_id(&self, k: usize) -> u64 {
+        let after = catalog::CATALOG.len() as u64 + 1 + k as u64;
+        match &self.classes[k].source {
+            ClassSource::Catalog(e) => catalog::CATALOG
+                .iter()
+                .position(|c| c.name == e.name)
+                .map_or(after, |i| i as u64 + 1),
+            ClassSource::Templates(_) => after,
+        }
+    }
+
     /// The COCO annotations of a scene, one per pasted object (ids 0:
     /// numbered by the caller). `bbox` and `area` are of the visible mask, as
     /// COCO wants; `rbox` is of the amodal mask. An object hidden entirely is
@@ -265,7 +281,7 @@ impl Generator {
                 Annotation {
                     id: 0,
                     image_id,
-                    category_id: inst.class as u64 + 1,
+                    category_id: self.category_id(inst.class),
                     segmentation: Segmentation::Rle(mask_to_json(&inst.visible)),
                     area: inst.visible.area() as f64,
                     bbox: coco_bbox(&inst.visible),
@@ -315,7 +331,7 @@ impl Generator {
                 .iter()
                 .enumerate()
                 .map(|(k, c)| Category {
-                    id: k as u64 + 1,
+                    id: self.category_id(k),
                     name: c.name.clone(),
                     supercategory: Some("part".to_string()),
                 })

@@ -49,13 +49,17 @@ pub fn run(args: Args) -> Result<()> {
         mixed: classes.len() > 1,
         ..SynthConfig::default()
     };
+    let classes_len = classes.len();
     let gen = Generator::new(cfg, classes, Vec::new())?;
     let scene = gen.scene(0);
     let mut anns = gen.annotations(&scene, 1);
+    // Generator class k is model class k (built from its names).
+    let model_id: std::collections::HashMap<u64, u64> = (0..classes_len)
+        .map(|k| (gen.category_id(k), model.info.classes[k].id))
+        .collect();
     for (k, a) in anns.iter_mut().enumerate() {
         a.id = k as u64 + 1;
-        // Generator class k is model class k (built from its names).
-        a.category_id = model.info.classes[a.category_id as usize - 1].id;
+        a.category_id = model_id[&a.category_id];
     }
     let (w, h) = scene.image.dimensions();
     let gt = Dataset {

@@ -3,7 +3,7 @@
 //! for the exact semantics.
 
 use anyhow::Context;
-use partseg_core::coco::{Dataset, DatasetDir, ResultEntry};
+use partseg_core::coco::{Dataset, DatasetDir, ResultEntry, ResultResolver};
 use partseg_core::eval::evaluate;
 use partseg_core::fsio::{read_json, write_json};
 use std::path::PathBuf;
@@ -35,6 +35,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     };
     let gt = Dataset::load(&gt_file)?;
     let results: Vec<ResultEntry> = read_json(&args.pred)?;
+    let resolver = ResultResolver::new(&gt);
+    let others = results.iter().filter(|r| !resolver.has_category(r)).count();
+    if others > 0 {
+        eprintln!(
+            "note: {others} results of categories not in {} are ignored (as COCOeval does)",
+            gt_file.display()
+        );
+    }
     let summary = evaluate(&gt, &results, args.max_dets as usize)
         .with_context(|| args.pred.display().to_string())?;
     print!("{}", summary.table());
