@@ -5,14 +5,16 @@
 //!
 //! Bottom-up, one concept per module (after detectron2's layout):
 //! - [`roi_align`]: rotated RoIAlign, detectron2 `ROIAlignRotated`
-//!   semantics, differentiable w.r.t. the features;
+//!   semantics, differentiable w.r.t. the features (and a gradient-free
+//!   CPU path for inference);
 //! - [`anchors`], [`matcher`], [`proposals`]: rotated anchors, IoU
 //!   labelling with balanced sampling, proposal decoding with rotated NMS
 //!   (boxes, IoU, NMS and box deltas come from `partseg_core::rbox`);
 //! - [`frame`]: the RoI's rotated frame — mask targets, sub-pixel pasting,
 //!   offsets in the RoI frame;
 //! - [`config`], [`model`]: presets and the modules (GroupNorm backbone +
-//!   FPN, RPN head, box/class/correlation head, mask head);
+//!   FPN, RPN head, box/class head, correlation head on part + context
+//!   features, mask head);
 //! - [`losses`], [`detector`]: the training loss and the detection pass;
 //! - [`data`], [`train`], [`checkpoint`], [`infer`]: datasets and
 //!   augmentation, the training loop, model folders, and the whole
