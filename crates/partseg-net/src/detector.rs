@@ -4,8 +4,8 @@
 //! Per image, the RPN is trained on 256 anchors sampled by rotated IoU;
 //! its proposals (plus the ground-truth boxes, so that the RoI heads see
 //! positives from the first step) are matched to the ground-truth parts at
-//! IoU ≥ 0.5 and sampled 1:3 positive:negative. RoIs are pooled from the
-//! FPN level that suits their size.
+//! IoU ≥ 0.5 and sampled (64 per image, up to half positives). RoIs are
+//! pooled from the FPN level that suits their size.
 //!
 //! The correlation head sees each part's own RoI features and those of a
 //! context square around it ([`context_box`]); it is trained on the
@@ -390,8 +390,9 @@ pub fn train_loss(
     // No RoI at all only when there are neither proposals nor parts.
     if targets.iter().any(|t| !t.boxes.is_empty()) {
         let pooled = Tensor::cat(box_pooled, 0);
-        box_losses(&mut sum, net, images, &targets, pooled.clone());
+        let classes: Vec<usize> = targets.iter().flat_map(|t| t.classes.clone()).collect();
         let pos = positives(images, &targets);
+        box_losses(&mut sum, net, &classes, &pos, pooled.clone());
         if !pos.is_empty() {
             let rows: Vec<usize> = pos.iter().map(|p| p.0).collect();
             let part = pooled.select(0, ints(&rows, &device));
@@ -476,7 +477,7 @@ fn rpn_loss(
 }
 
 /// Every image's positive RoIs in batch order: (row among all images'
-/// RoIs, image, RoI box, ground-truth part).
+/// RoIs, RoI box, ground-truth part).
 fn positives<'a>(
     images: &[&'a TrainImage],
     targets: &'a [RoiTargets],
@@ -497,18 +498,16 @@ fn positives<'a>(
 fn box_losses(
     sum: &mut LossSum,
     net: &PartNet,
-    images: &[&TrainImage],
-    targets: &[RoiTargets],
+    classes: &[usize],
+    pos: &[(usize, &RBox, &GtPart)],
     pooled: Tensor<4>,
 ) {
-    let classes: Vec<usize> = targets.iter().flat_map(|t| t.classes.clone()).collect();
     let out = net.box_head.forward(pooled);
     let device = out.deltas.device();
     let nb = sum.images;
-    sum.add(cross_entropy(out.class_logits, &classes) * nb, |p| {
+    sum.add(cross_entropy(out.class_logits, classes) * nb, |p| {
         &mut p.cls
     });
-    let pos = positives(images, targets);
     if pos.is_empty() {
         return;
     }
