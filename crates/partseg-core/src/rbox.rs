@@ -96,6 +96,12 @@ impl RBox {
         (a * c.abs() + b * s.abs(), a * s.abs() + b * c.abs())
     }
 
+    /// The axis-aligned bounding box `[x0, y0, x1, y1]`.
+    pub fn bounds(&self) -> [f64; 4] {
+        let (ex, ey) = self.half_extents();
+        [self.cx - ex, self.cy - ey, self.cx + ex, self.cy + ey]
+    }
+
     /// The tightest box enclosing the pixel squares of `mask` (not just their
     /// centres, so a 1-pixel mask gives a 1 × 1 box); `None` when empty.
     pub fn min_area_of_mask(mask: &Mask) -> Option<RBox> {
@@ -210,11 +216,10 @@ impl Prepared {
         if polygon_area(&poly) < 0.0 {
             poly.reverse();
         }
-        let (ex, ey) = b.half_extents();
         Prepared {
             poly,
             area: b.area().abs(),
-            bounds: [b.cx - ex, b.cy - ey, b.cx + ex, b.cy + ey],
+            bounds: b.bounds(),
         }
     }
 
@@ -223,11 +228,7 @@ impl Prepared {
     /// the union that would give) exceeds it: NMS of dense proposals
     /// compares many near but barely overlapping pairs.
     fn iou_exceeds(&self, o: &Prepared, thresh: f64) -> bool {
-        let (a, b) = (self.bounds, o.bounds);
-        let w = (a[2].min(b[2]) - a[0].max(b[0])).max(0.0);
-        let h = (a[3].min(b[3]) - a[1].max(b[1])).max(0.0);
-        let inter = (w * h).min(self.area.min(o.area));
-        let bound = inter / (self.area + o.area - inter);
+        let bound = iou_bound(&self.bounds, self.area, &o.bounds, o.area);
         // NaN areas fail this test and are never suppressed, as with iou().
         bound > thresh && self.iou(o) > thresh
     }
@@ -245,6 +246,17 @@ impl Prepared {
         let inter = clip_area(&self.poly, &o.poly);
         (inter / (self.area + o.area - inter)).clamp(0.0, 1.0)
     }
+}
+
+/// An upper bound of the IoU of two boxes from their axis-aligned bounds
+/// (`[x0, y0, x1, y1]`, [`RBox::bounds`]) and areas: the intersection is at
+/// most that of the bounds and at most the smaller area. It lets matching
+/// and NMS skip the polygon clipping of pairs that cannot reach a threshold.
+pub fn iou_bound(a: &[f64; 4], area_a: f64, b: &[f64; 4], area_b: f64) -> f64 {
+    let w = (a[2].min(b[2]) - a[0].max(b[0])).max(0.0);
+    let h = (a[3].min(b[3]) - a[1].max(b[1])).max(0.0);
+    let inter = (w * h).min(area_a.min(area_b));
+    inter / (area_a + area_b - inter)
 }
 
 /// The part of convex polygon `poly` on the left of the directed line `p → q`

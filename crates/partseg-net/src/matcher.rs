@@ -2,7 +2,7 @@
 //! sampling of the matched set (detectron2's `Matcher` and
 //! `subsample_labels`).
 
-use partseg_core::rbox::{iou, RBox};
+use partseg_core::rbox::{iou, iou_bound, RBox};
 use rand::seq::SliceRandom;
 use rand::Rng;
 use rayon::prelude::*;
@@ -26,24 +26,22 @@ struct Frame {
     /// Half diagonal: boxes whose centres are farther apart than the sum
     /// of theirs cannot overlap (the cheap test that rejects most pairs).
     reach: f64,
-    /// Half extents of the axis-aligned bounding box.
-    extent: (f64, f64),
+    /// Axis-aligned bounds `[x0, y0, x1, y1]`.
+    bounds: [f64; 4],
     area: f64,
 }
 
 impl Frame {
     fn new(b: &RBox) -> Frame {
         let (s, co) = b.angle.to_radians().sin_cos();
-        let mut f = Frame {
+        Frame {
             c: (b.cx, b.cy),
             axes: [(co, -s), (s, co)],
             half: [b.w / 2.0, b.h / 2.0],
             reach: b.w.hypot(b.h) / 2.0,
-            extent: (0.0, 0.0),
+            bounds: b.bounds(),
             area: b.w * b.h,
-        };
-        f.extent = (f.radius((1.0, 0.0)), f.radius((0.0, 1.0)));
-        f
+        }
     }
 
     /// Half extent of the box along unit vector `n`.
@@ -66,16 +64,9 @@ impl Frame {
             .all(|&n| (d.0 * n.0 + d.1 * n.1).abs() < self.radius(n) + o.radius(n))
     }
 
-    /// An upper bound of the IoU: the intersection is at most that of the
-    /// bounding boxes and at most the smaller area.
+    /// [`iou_bound`] of the two boxes.
     fn iou_bound(&self, o: &Frame) -> f64 {
-        let side = |c1: f64, e1: f64, c2: f64, e2: f64| {
-            ((c1 + e1).min(c2 + e2) - (c1 - e1).max(c2 - e2)).max(0.0)
-        };
-        let inter = (side(self.c.0, self.extent.0, o.c.0, o.extent.0)
-            * side(self.c.1, self.extent.1, o.c.1, o.extent.1))
-        .min(self.area.min(o.area));
-        inter / (self.area + o.area - inter)
+        iou_bound(&self.bounds, self.area, &o.bounds, o.area)
     }
 }
 
@@ -176,22 +167,17 @@ struct GtGrid {
 
 impl GtGrid {
     fn new(gf: &[Frame]) -> GtGrid {
-        let lo_x = gf
-            .iter()
-            .map(|g| g.c.0 - g.extent.0)
-            .fold(f64::MAX, f64::min);
-        let lo_y = gf
-            .iter()
-            .map(|g| g.c.1 - g.extent.1)
-            .fold(f64::MAX, f64::min);
-        let hi_x = gf
-            .iter()
-            .map(|g| g.c.0 + g.extent.0)
-            .fold(f64::MIN, f64::max);
-        let hi_y = gf
-            .iter()
-            .map(|g| g.c.1 + g.extent.1)
-            .fold(f64::MIN, f64::max);
+        let extreme = |k: usize, pick: fn(f64, f64) -> f64, start: f64| {
+            gf.iter().map(|g| g.bounds[k]).fold(start, pick)
+        };
+        let (lo_x, lo_y) = (
+            extreme(0, f64::min, f64::MAX),
+            extreme(1, f64::min, f64::MAX),
+        );
+        let (hi_x, hi_y) = (
+            extreme(2, f64::max, f64::MIN),
+            extreme(3, f64::max, f64::MIN),
+        );
         let cell = 16.0f64.max((hi_x - lo_x).max(hi_y - lo_y) / 256.0);
         let cols = ((hi_x - lo_x) / cell).floor() as usize + 1;
         let rows = ((hi_y - lo_y) / cell).floor() as usize + 1;
@@ -218,14 +204,9 @@ impl GtGrid {
     /// to the grid; `None` when it lies outside.
     fn span(&self, f: &Frame) -> Option<(usize, usize, usize, usize)> {
         let idx = |v: f64, o: f64| ((v - o) / self.cell).floor();
-        let (c0, c1) = (
-            idx(f.c.0 - f.extent.0, self.x0),
-            idx(f.c.0 + f.extent.0, self.x0),
-        );
-        let (r0, r1) = (
-            idx(f.c.1 - f.extent.1, self.y0),
-            idx(f.c.1 + f.extent.1, self.y0),
-        );
+        let b = &f.bounds;
+        let (c0, c1) = (idx(b[0], self.x0), idx(b[2], self.x0));
+        let (r0, r1) = (idx(b[1], self.y0), idx(b[3], self.y0));
         let (cm, rm) = ((self.cols - 1) as f64, (self.rows - 1) as f64);
         if !(c1 >= 0.0 && r1 >= 0.0 && c0 <= cm && r0 <= rm) {
             return None;
