@@ -310,8 +310,11 @@ fn coco_ap(gt: &Dataset, dets: &[Det], max_dets: usize) -> Result<HashMap<u64, [
 }
 
 /// mIoU per category id (absent for a category without non-crowd ground truth).
+///
+/// Images are summed in id order, so the float result does not depend on
+/// thread scheduling or hash order.
 fn mean_ious(gt: &Dataset, dets: &[Det], max_dets: usize) -> Result<HashMap<u64, f64>> {
-    let mut gts_of: HashMap<u64, Vec<(u64, Mask)>> = HashMap::new();
+    let mut gts_of: BTreeMap<u64, Vec<(u64, Mask)>> = BTreeMap::new();
     let decoded: Vec<(u64, u64, Mask)> = gt
         .annotations
         .par_iter()
@@ -334,17 +337,17 @@ fn mean_ious(gt: &Dataset, dets: &[Det], max_dets: usize) -> Result<HashMap<u64,
     for d in dets {
         dets_of.entry(d.image_id).or_default().push(d);
     }
-    let sums = gts_of
+    let images: Vec<(&u64, &Vec<(u64, Mask)>)> = gts_of.iter().collect();
+    let per_image: Vec<BTreeMap<u64, (f64, usize)>> = images
         .par_iter()
         .map(|(img, gts)| image_ious(gts, dets_of.get(img).map_or(&[][..], |v| v), max_dets))
-        .reduce(HashMap::new, |mut a, b| {
-            for (cat, (s, n)) in b {
-                let e = a.entry(cat).or_insert((0.0, 0));
-                e.0 += s;
-                e.1 += n;
-            }
-            a
-        });
+        .collect();
+    let mut sums: HashMap<u64, (f64, usize)> = HashMap::new();
+    for (cat, (s, n)) in per_image.into_iter().flatten() {
+        let e = sums.entry(cat).or_insert((0.0, 0));
+        e.0 += s;
+        e.1 += n;
+    }
     Ok(sums
         .into_iter()
         .map(|(c, (s, n))| (c, s / n as f64))
@@ -352,8 +355,8 @@ fn mean_ious(gt: &Dataset, dets: &[Det], max_dets: usize) -> Result<HashMap<u64,
 }
 
 /// Per category: (sum of matched IoUs, number of ground truths) in one image.
-fn image_ious(gts: &[(u64, Mask)], dets: &[&Det], max_dets: usize) -> HashMap<u64, (f64, usize)> {
-    let mut out: HashMap<u64, (f64, usize)> = HashMap::new();
+fn image_ious(gts: &[(u64, Mask)], dets: &[&Det], max_dets: usize) -> BTreeMap<u64, (f64, usize)> {
+    let mut out: BTreeMap<u64, (f64, usize)> = BTreeMap::new();
     let mut cats: Vec<u64> = gts.iter().map(|g| g.0).collect();
     cats.sort_unstable();
     cats.dedup();
