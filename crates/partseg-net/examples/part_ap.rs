@@ -112,7 +112,7 @@ fn main() -> anyhow::Result<()> {
     stat("sibling centre (v)", &mut ev);
     stat("sibling distance |v| (for scale)", &mut vlen);
     println!(
-        "valid v-slots vs siblings: fewer {} / equal {} / more {}",
+        "v's vs siblings: fewer {} / equal {} / more {}",
         slots[0], slots[1], slots[2]
     );
     Ok(())

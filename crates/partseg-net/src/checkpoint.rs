@@ -16,9 +16,11 @@ use serde::{Deserialize, Serialize};
 use std::path::Path;
 
 pub const FORMAT: &str = "partseg-model";
-/// Version 2: the correlation head became its own module with context
-/// features (version 1 models have it inside the box head).
-pub const VERSION: u32 = 2;
+/// Version 3: the correlation head predicts a sibling map
+/// ([`crate::siblings`]) instead of K regressed v-slots. Version 2 made it
+/// a module of its own with context features (version 1 had it inside
+/// the box head).
+pub const VERSION: u32 = 3;
 
 /// The JSON side of a model.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]

@@ -22,8 +22,8 @@ pub struct NetConfig {
     pub roi: RoiConfig,
     /// Object categories (part classes); background is extra.
     pub num_classes: usize,
-    /// The most parts an object has (N_max): the correlation head has
-    /// N_max − 1 v-slots (at least one).
+    /// The most parts an object has (N_max): a part gets at most
+    /// N_max − 1 v's (at least one).
     pub max_parts: usize,
     /// Side of the square training crops.
     pub train_size: usize,
@@ -62,6 +62,11 @@ pub struct RoiConfig {
     /// larger of a multiple of the part and a typical object's reach.
     pub corr_context: f64,
     pub corr_min_context: f64,
+    /// The sibling map divides the context square into this many cells a
+    /// side ([`crate::siblings`]).
+    pub corr_grid: usize,
+    /// A sibling-map peak at least this probable is a v.
+    pub sibling_thresh: f64,
     pub score_thresh: f64,
     pub nms: f64,
     pub max_detections: usize,
@@ -110,6 +115,8 @@ impl NetConfig {
                 mask_rois_per_image: 16,
                 corr_context: 2.5,
                 corr_min_context: 128.0,
+                corr_grid: 8,
+                sibling_thresh: 0.1,
                 score_thresh: 0.3,
                 nms: 0.5,
                 max_detections: 200,
@@ -134,8 +141,8 @@ impl NetConfig {
         Ok(c)
     }
 
-    /// Number of v-slots of the correlation head.
-    pub fn v_slots(&self) -> usize {
+    /// The most v's a part gets (N_max − 1, at least one).
+    pub fn max_vs(&self) -> usize {
         self.max_parts.saturating_sub(1).max(1)
     }
 

@@ -9,17 +9,12 @@
 //!
 //! The correlation head sees each part's own RoI features and those of a
 //! context square around it ([`context_box`]); it is trained on the
-//! positives and run on the kept detections only. Its targets are
-//! expressed in the RoI's rotated frame and divided by its √(w·h)
-//! ([`crate::frame`]): the features are extracted in that frame, so frame
-//! offsets are what they can predict.
-//! The v-slots are trained with a matching loss (DETR-style): each ground-
-//! truth v is assigned to the slot that predicts it best (min-cost
-//! assignment on L1 distance, [`partseg_core::hungarian::assign`]), matched
-//! slots regress it and are trained valid, the others are trained invalid.
-//! No canonical order is needed, and none would be stable: any order of
-//! the sibling directions (by angle, by length) flips under small changes
-//! of pose, which would make the target jump discontinuously.
+//! positives and run on the kept detections only. Its targets live in the
+//! frames the features were pooled in, so they are what they can predict:
+//! u is expressed in the RoI's rotated frame and divided by its √(w·h)
+//! ([`crate::frame`]); the v's are a sibling map over the context square
+//! ([`crate::siblings`]), BCE on its cells and smooth L1 on the sub-cell
+//! offsets of the cells that hold a sibling.
 
 use crate::anchors::AnchorSpec;
 use crate::config::{NetConfig, ROI_BOX_WEIGHTS, RPN_BOX_WEIGHTS};
@@ -29,6 +24,7 @@ use crate::matcher::{match_boxes, sample, Label};
 use crate::model::PartNet;
 use crate::proposals::{deltas_at, proposals, LevelOutput};
 use crate::roi_align::{CpuMap, RoiAlignRotated};
+use crate::siblings;
 use burn::tensor::activation::{sigmoid, softmax};
 use burn::tensor::{Device, Int, Tensor, TensorData};
 use partseg_core::mask::Mask;
@@ -73,13 +69,15 @@ pub struct LossParts {
     pub cls: f32,
     pub rbox: f32,
     pub mask: f32,
+    /// u and the sibling offsets.
     pub offset: f32,
-    pub valid: f32,
+    /// The sibling map's cells.
+    pub siblings: f32,
 }
 
 impl LossParts {
     pub fn total(&self) -> f32 {
-        self.rpn_cls + self.rpn_box + self.cls + self.rbox + self.mask + self.offset + self.valid
+        self.rpn_cls + self.rpn_box + self.cls + self.rbox + self.mask + self.offset + self.siblings
     }
 }
 
@@ -524,8 +522,9 @@ fn box_losses(
 }
 
 /// The correlation head on the positives (`part`: their RoI features,
-/// `context`: their context squares'): smooth L1 on u and on the matched
-/// v-slots, BCE on validity, over the positives.
+/// `context`: their context squares'): smooth L1 on u, BCE on the sibling
+/// map's cells (summed over a part's cells) and smooth L1 on the offsets
+/// of its sibling cells, each a mean over the positives.
 fn corr_losses(
     sum: &mut LossSum,
     net: &PartNet,
@@ -536,24 +535,27 @@ fn corr_losses(
 ) {
     let out = net.corr_head.forward(part, context);
     let device = out.u.device();
-    let (np, k, nb) = (pos.len(), cfg.v_slots(), sum.images);
+    let (np, g, nb) = (pos.len(), cfg.roi.corr_grid, sum.images);
     let u_t: Vec<f32> = pos
         .iter()
         .flat_map(|(_, roi, gt)| frame::to_frame(roi, gt.u))
         .map(|v| v as f32)
         .collect();
-    let gt_vs: Vec<Vec<[f64; 2]>> = pos
-        .iter()
-        .map(|(_, roi, gt)| gt.v.iter().map(|&v| frame::to_frame(roi, v)).collect())
-        .collect();
+    let (mut cells, mut offsets) = (Vec::new(), Vec::new());
+    for (_, roi, gt) in pos {
+        let t = siblings::targets(&context_box(cfg, roi), g, &gt.v);
+        cells.extend(t.cells);
+        offsets.extend(t.offsets);
+    }
     let lu = smooth_l1(out.u, tensor(u_t, [np, 2], &device), 1.0).sum() / np as f64;
-    let (vt, vw, valid_t) = match_v_slots(&floats(out.v.clone().detach()), &gt_vs, k);
-    let weights = tensor(vw, [np, k, 1], &device);
-    let lv = (smooth_l1(out.v, tensor(vt, [np, k, 2], &device), 1.0) * weights).sum() / np as f64;
+    let weights = tensor(cells.clone(), [np, g * g, 1], &device);
+    let off_t = tensor(offsets, [np, g * g, 2], &device);
+    let lv = (smooth_l1(out.sibling_offsets, off_t, 1.0 / 9.0) * weights).sum() / np as f64;
     sum.add((lu + lv) * nb, |p| &mut p.offset);
+    let cells = tensor(cells, [np, g * g], &device);
     sum.add(
-        bce_with_logits(out.v_valid, tensor(valid_t, [np, k], &device)).mean() * nb,
-        |p| &mut p.valid,
+        bce_with_logits(out.sibling_logits, cells).sum() / np as f64 * nb,
+        |p| &mut p.siblings,
     );
 }
 
@@ -563,49 +565,6 @@ fn corr_losses(
 pub fn context_box(cfg: &NetConfig, b: &RBox) -> RBox {
     let side = (cfg.roi.corr_context * b.w.max(b.h)).max(cfg.roi.corr_min_context);
     RBox::new(b.cx, b.cy, side, side, b.angle)
-}
-
-/// Matching-loss targets for the v-slots (module docs): `pred` holds
-/// `[P, K, 2]` predictions; returns targets `[P, K, 2]`, regression
-/// weights `[P, K]` (1 on matched slots) and validity targets `[P, K]`.
-fn match_v_slots(pred: &[f32], gt: &[Vec<[f64; 2]>], k: usize) -> (Vec<f32>, Vec<f32>, Vec<f32>) {
-    let p = gt.len();
-    let mut t = vec![0.0f32; p * k * 2];
-    let mut w = vec![0.0f32; p * k];
-    for (r, vs) in gt.iter().enumerate() {
-        let vs = &vs[..vs.len().min(k)];
-        if vs.is_empty() {
-            continue;
-        }
-        let cost: Vec<Vec<f64>> = vs
-            .iter()
-            .map(|v| {
-                (0..k)
-                    .map(|s| {
-                        let q = &pred[(r * k + s) * 2..(r * k + s) * 2 + 2];
-                        let c = (q[0] as f64 - v[0]).abs() + (q[1] as f64 - v[1]).abs();
-                        if c.is_finite() {
-                            c
-                        } else {
-                            1e9
-                        }
-                    })
-                    .collect()
-            })
-            .collect();
-        for (j, slot) in partseg_core::hungarian::assign(&cost)
-            .into_iter()
-            .enumerate()
-        {
-            let s = slot.expect("K ≥ number of v's");
-            t[(r * k + s) * 2] = vs[j][0] as f32;
-            t[(r * k + s) * 2 + 1] = vs[j][1] as f32;
-            w[r * k + s] = 1.0;
-        }
-    }
-    let valid = w.clone();
-    // Regression weights broadcast over the two coordinates.
-    (t, w, valid)
 }
 
 impl PartNet {
@@ -699,26 +658,25 @@ pub fn detect(
     let corr = net
         .corr_head
         .forward(pool(&boxes, box_op), pool(&ctx, box_op));
-    let (u, v, valid) = (
+    let (u, sib_p, sib_off) = (
         floats(corr.u),
-        floats(corr.v),
-        floats(sigmoid(corr.v_valid)),
+        floats(sigmoid(corr.sibling_logits)),
+        floats(corr.sibling_offsets),
     );
-    let (side, k) = (2 * cfg.roi.mask_pool, cfg.v_slots());
+    let (side, cells) = (2 * cfg.roi.mask_pool, cfg.roi.corr_grid.pow(2));
     kept.iter()
         .enumerate()
         .map(|(n, &i)| {
             let (_, class, score, rbox) = cands[i];
             let grid = &probs[n * side * side..(n + 1) * side * side];
-            let vs = (0..k)
-                .filter(|&s| valid[n * k + s] >= 0.5)
-                .map(|s| {
-                    frame::from_frame(
-                        &rbox,
-                        [v[(n * k + s) * 2] as f64, v[(n * k + s) * 2 + 1] as f64],
-                    )
-                })
-                .collect();
+            let vs = siblings::decode(
+                &ctx[n],
+                cfg.roi.corr_grid,
+                &sib_p[n * cells..(n + 1) * cells],
+                &sib_off[2 * n * cells..2 * (n + 1) * cells],
+                cfg.roi.sibling_thresh,
+                cfg.max_vs(),
+            );
             PartDetection {
                 class,
                 score,

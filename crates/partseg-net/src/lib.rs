@@ -15,6 +15,7 @@
 //! - [`config`], [`model`]: presets and the modules (GroupNorm backbone +
 //!   FPN, RPN head, box/class head, correlation head on part + context
 //!   features, mask head);
+//! - [`siblings`]: the correlation head's sibling map (targets, decoding);
 //! - [`losses`], [`detector`]: the training loss and the detection pass;
 //! - [`data`], [`train`], [`checkpoint`], [`infer`]: datasets and
 //!   augmentation, the training loop, model folders, and the whole
@@ -32,6 +33,7 @@ pub mod matcher;
 pub mod model;
 pub mod proposals;
 pub mod roi_align;
+pub mod siblings;
 pub mod train;
 
 /// burn's device handle, re-exported so that callers need no burn

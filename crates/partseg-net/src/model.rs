@@ -3,7 +3,7 @@
 //! correlation on 7×7 features; part mask on 14×14 features).
 
 use crate::config::NetConfig;
-use burn::module::Module;
+use burn::module::{Module, Param};
 use burn::nn::conv::{Conv2d, Conv2dConfig, ConvTranspose2d, ConvTranspose2dConfig};
 use burn::nn::{GroupNorm, GroupNormConfig, Linear, LinearConfig, PaddingConfig2d};
 use burn::tensor::activation::relu;
@@ -188,43 +188,54 @@ impl BoxHead {
     }
 }
 
-/// Outputs of the correlation head for R parts, in the frame of the box
-/// each part's features were pooled from, divided by its √(w·h).
+/// Outputs of the correlation head for R parts.
 pub struct CorrOutputs {
-    /// `[R, 2]`: u.
+    /// `[R, 2]`: u in the frame of the part's box, divided by its √(w·h)
+    /// ([`crate::frame::to_frame`]).
     pub u: Tensor<2>,
-    /// `[R, K, 2]`: v-slots.
-    pub v: Tensor<3>,
-    /// `[R, K]`: v-slot validity logits.
-    pub v_valid: Tensor<2>,
+    /// `[R, G²]`: sibling-map logits over the context square's cells
+    /// ([`crate::siblings`]).
+    pub sibling_logits: Tensor<2>,
+    /// `[R, G², 2]`: sibling offsets from the cell centres, in cells.
+    pub sibling_offsets: Tensor<3>,
 }
 
 /// The correlation head: two FC layers on the part's own 7×7 features
 /// beside 7×7 features of a context square around it
-/// ([`crate::detector::context_box`]). A part alone rarely shows where its
-/// siblings lie (an L's arm does not show which side the other arm is
-/// on); the context square does. It runs on positives in training and on
-/// the kept detections at inference, not on every RoI.
+/// ([`crate::detector::context_box`]), then u and the sibling map. A part
+/// alone rarely shows where its siblings lie (an L's arm does not show
+/// which side the other arm is on); the context square does. It runs on
+/// positives in training and on the kept detections at inference, not on
+/// every RoI.
 #[derive(Module, Debug)]
 pub struct CorrHead {
     fc1: Linear,
     fc2: Linear,
     u: Linear,
-    v: Linear,
-    v_valid: Linear,
+    sibling_logits: Linear,
+    sibling_offsets: Linear,
 }
+
+/// Initial probability of a sibling-map cell (the bias of its logit): few
+/// cells hold a sibling, so the map starts near "none" instead of paying
+/// a large loss on every empty cell in the first steps (the focal-loss
+/// prior of RetinaNet).
+const SIBLING_PRIOR: f64 = 0.02;
 
 impl CorrHead {
     fn new(c: &NetConfig, device: &Device) -> Self {
         let din = 2 * c.fpn_channels * c.roi.box_pool * c.roi.box_pool;
         let d = c.roi.fc_dim;
-        let k = c.v_slots();
+        let cells = c.roi.corr_grid * c.roi.corr_grid;
+        let mut sibling_logits = LinearConfig::new(d, cells).init(device);
+        let prior = -((1.0 - SIBLING_PRIOR) / SIBLING_PRIOR).ln();
+        sibling_logits.bias = Some(Param::from_tensor(Tensor::full([cells], prior, device)));
         CorrHead {
             fc1: LinearConfig::new(din, d).init(device),
             fc2: LinearConfig::new(d, d).init(device),
             u: LinearConfig::new(d, 2).init(device),
-            v: LinearConfig::new(d, 2 * k).init(device),
-            v_valid: LinearConfig::new(d, k).init(device),
+            sibling_logits,
+            sibling_offsets: LinearConfig::new(d, 2 * cells).init(device),
         }
     }
 
@@ -239,12 +250,12 @@ impl CorrHead {
             1,
         );
         let g = relu(self.fc2.forward(relu(self.fc1.forward(x))));
-        let v = self.v.forward(g.clone());
-        let k = v.dims()[1] / 2;
+        let logits = self.sibling_logits.forward(g.clone());
+        let cells = logits.dims()[1];
         CorrOutputs {
             u: self.u.forward(g.clone()),
-            v: v.reshape([r, k, 2]),
-            v_valid: self.v_valid.forward(g),
+            sibling_logits: logits,
+            sibling_offsets: self.sibling_offsets.forward(g).reshape([r, cells, 2]),
         }
     }
 }
@@ -334,8 +345,8 @@ mod tests {
         let z = || Tensor::zeros([5, 32, 7, 7], &d);
         let corr = net.corr_head.forward(z(), z());
         assert_eq!(corr.u.dims(), [5, 2]);
-        assert_eq!(corr.v.dims(), [5, 3, 2]);
-        assert_eq!(corr.v_valid.dims(), [5, 3]);
+        assert_eq!(corr.sibling_logits.dims(), [5, 64]);
+        assert_eq!(corr.sibling_offsets.dims(), [5, 64, 2]);
         assert_eq!(
             net.mask_head
                 .forward(Tensor::zeros([5, 32, 14, 14], &d))

@@ -71,14 +71,15 @@ impl Observer for Progress {
     fn step(&mut self, r: &StepReport) {
         let l = &r.losses;
         let msg = format!(
-            "loss {:.3} (rpn {:.2}/{:.2} cls {:.2} box {:.2} mask {:.2} off {:.2}) lr {:.1e}",
+            "loss {:.3} (rpn {:.2}/{:.2} cls {:.2} box {:.2} mask {:.2} off {:.2} sib {:.2}) lr {:.1e}",
             l.total(),
             l.rpn_cls,
             l.rpn_box,
             l.cls,
             l.rbox,
             l.mask,
-            l.offset + l.valid,
+            l.offset,
+            l.siblings,
             r.lr
         );
         if self.bar.is_hidden() && (r.step.is_multiple_of(50) || r.step == r.total) {

@@ -1,0 +1,160 @@
+//! The sibling map: where the correlation head says a part's siblings are.
+//!
+//! The context square of a part ([`crate::detector::context_box`], turned
+//! like the part) is divided into `G × G` cells in its frame. For each
+//! cell the head predicts a logit — "a sibling's complete centre φ lies
+//! in this cell" — and the centre's offset from the cell centre in cell
+//! units. The v's of a part are the cells that are local maxima with
+//! probability ≥ a threshold, best first, at most K = N_max − 1 of them:
+//! the cells are the v-slots and their probabilities the validity.
+//!
+//! Why a map and not K regressed vectors: the siblings of a part are an
+//! unordered set, and which sibling a regressed slot stands for flips
+//! under small changes of pose or between the two readings of a
+//! symmetric part; every such flip is a target that jumps. A cell
+//! classifier has no slot order to learn, says "both sides" when the
+//! features cannot tell, and regresses only a sub-cell remainder. On the
+//! L-connector the slot regressor left 53–56% of sibling centres beyond
+//! ε = 20 px after 800 steps.
+//!
+//! Cell `(i, j)` (row i along the frame's y axis, column j along x) has
+//! its centre at frame point `((j + ½)/G − ½, (i + ½)/G − ½)` in units of
+//! the square's side, the convention of [`crate::frame`]. A sibling
+//! outside the square is assigned to the nearest border cell, with an
+//! offset beyond ½.
+
+use crate::frame;
+use partseg_core::rbox::RBox;
+
+/// Training targets of one part's map, each of `G²` cells (row-major).
+#[derive(Clone, Debug, PartialEq)]
+pub struct MapTargets {
+    /// 1 where a sibling's centre lies, else 0.
+    pub cells: Vec<f32>,
+    /// `2 · G²`: (x, y) offsets of that centre from the cell centre, in
+    /// cells; 0 where `cells` is 0.
+    pub offsets: Vec<f32>,
+}
+
+/// The continuous cell coordinate of `v` (image axes, px from the part
+/// centre) along both frame axes of context square `ctx`.
+fn cell_coords(ctx: &RBox, g: usize, v: [f64; 2]) -> [f64; 2] {
+    let f = frame::to_frame(ctx, v);
+    [(f[0] + 0.5) * g as f64, (f[1] + 0.5) * g as f64]
+}
+
+/// Targets for sibling offsets `vs` (image axes, px). Two siblings in one
+/// cell (they are distinct parts, so rare) keep the first one's offset.
+pub fn targets(ctx: &RBox, g: usize, vs: &[[f64; 2]]) -> MapTargets {
+    let mut t = MapTargets {
+        cells: vec![0.0; g * g],
+        offsets: vec![0.0; 2 * g * g],
+    };
+    for &v in vs {
+        let q = cell_coords(ctx, g, v);
+        let [j, i] = q.map(|c| (c.floor().max(0.0) as usize).min(g - 1));
+        let cell = i * g + j;
+        if t.cells[cell] == 0.0 {
+            t.cells[cell] = 1.0;
+            t.offsets[2 * cell] = (q[0] - (j as f64 + 0.5)) as f32;
+            t.offsets[2 * cell + 1] = (q[1] - (i as f64 + 0.5)) as f32;
+        }
+    }
+    t
+}
+
+/// The v's (image axes, px) of one part's map: `probs` (`G²`, sigmoid of
+/// the logits) and `offsets` (`2 · G²`); cells that are ≥ `thresh` and no
+/// lower than any of their 8 neighbours, most probable first, at most
+/// `max` of them.
+pub fn decode(
+    ctx: &RBox,
+    g: usize,
+    probs: &[f32],
+    offsets: &[f32],
+    thresh: f64,
+    max: usize,
+) -> Vec<[f64; 2]> {
+    let at = |i: i64, j: i64| {
+        if (0..g as i64).contains(&i) && (0..g as i64).contains(&j) {
+            probs[i as usize * g + j as usize]
+        } else {
+            f32::NEG_INFINITY
+        }
+    };
+    let mut peaks: Vec<(f32, usize)> = (0..g * g)
+        .filter(|&c| {
+            let (i, j) = ((c / g) as i64, (c % g) as i64);
+            let p = probs[c];
+            p as f64 >= thresh && (-1..=1).all(|di| (-1..=1).all(|dj| at(i + di, j + dj) <= p))
+        })
+        .map(|c| (probs[c], c))
+        .collect();
+    peaks.sort_by(|a, b| b.0.total_cmp(&a.0));
+    peaks.truncate(max);
+    peaks
+        .into_iter()
+        .map(|(_, c)| {
+            let (i, j) = (c / g, c % g);
+            let qx = j as f64 + 0.5 + offsets[2 * c] as f64;
+            let qy = i as f64 + 0.5 + offsets[2 * c + 1] as f64;
+            frame::from_frame(ctx, [qx / g as f64 - 0.5, qy / g as f64 - 0.5])
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn close(a: [f64; 2], b: [f64; 2]) -> bool {
+        (a[0] - b[0]).abs() < 1e-4 && (a[1] - b[1]).abs() < 1e-4
+    }
+
+    #[test]
+    fn cells_follow_the_frame_of_the_turned_square() {
+        // A square of side 80 turned by 90°: its x axis is the image's −y.
+        let ctx = RBox::new(50.0, 50.0, 80.0, 80.0, 90.0);
+        let t = targets(&ctx, 8, &[[0.0, -35.0]]);
+        // Frame x = +35 px = 0.4375 sides → column (0.9375·8) = 7.5 → 7,
+        // frame y = 0 → row 4 (coordinate 4.0: the lower edge of row 4).
+        let cell = 4 * 8 + 7;
+        assert_eq!(t.cells.iter().sum::<f32>(), 1.0);
+        assert_eq!(t.cells[cell], 1.0);
+        assert!((t.offsets[2 * cell] - 0.0).abs() < 1e-6);
+        assert!((t.offsets[2 * cell + 1] + 0.5).abs() < 1e-6);
+    }
+
+    #[test]
+    fn decoding_perfect_targets_gives_back_the_siblings() {
+        let ctx = RBox::new(10.0, -4.0, 128.0, 128.0, -33.0);
+        // Two inside the square, one far outside it.
+        let vs = [[30.0, 12.5], [-16.0, 0.0], [200.0, -90.0]];
+        let t = targets(&ctx, 8, &vs);
+        let got = decode(&ctx, 8, &t.cells, &t.offsets, 0.5, 3);
+        assert_eq!(got.len(), 3);
+        for v in vs {
+            assert!(got.iter().any(|&g| close(g, v)), "{v:?} not in {got:?}");
+        }
+        // At most `max`, most probable first.
+        let mut p = t.cells.clone();
+        let best = p.iter().position(|&x| x == 1.0).unwrap();
+        p[best] = 0.9;
+        assert_eq!(decode(&ctx, 8, &p, &t.offsets, 0.5, 1).len(), 1);
+        assert!(decode(&ctx, 8, &p, &t.offsets, 0.95, 3).len() == 2);
+    }
+
+    #[test]
+    fn a_plateau_or_a_weaker_neighbour_is_one_peak_each() {
+        let ctx = RBox::new(0.0, 0.0, 64.0, 64.0, 0.0);
+        let mut p = vec![0.0f32; 16];
+        p[5] = 0.9; // (1, 1)
+        p[6] = 0.7; // its neighbour (1, 2): not a peak
+        p[15] = 0.6; // (3, 3): a peak of its own
+        let got = decode(&ctx, 4, &p, &[0.0; 32], 0.5, 3);
+        assert_eq!(got.len(), 2);
+        // Cell (1, 1) centre: frame (1.5/4 − ½)·64 = −8 px on both axes.
+        assert!(close(got[0], [-8.0, -8.0]), "{got:?}");
+        assert!(close(got[1], [24.0, 24.0]), "{got:?}");
+    }
+}
