@@ -65,7 +65,12 @@ pub struct RoiConfig {
     /// The sibling map divides the context square into this many cells a
     /// side ([`crate::siblings`]).
     pub corr_grid: usize,
-    /// A sibling-map peak at least this probable is a v.
+    /// A sibling-map peak at least this probable is a v. An inference
+    /// setting (edit `model.json` to change it). Instance AP50 on the
+    /// L-connector at ~900 steps: 0.17 at 0.5, 0.28 at 0.15, 0.30 at 0.08;
+    /// on the six-object validation set at 1000 steps: 0.046 at 0.5, 0.083
+    /// at 0.1, 0.082 at 0.05, and a per-class cap on the number of v's
+    /// (the class's part count − 1) lowered it to 0.076.
     pub sibling_thresh: f64,
     pub score_thresh: f64,
     pub nms: f64,

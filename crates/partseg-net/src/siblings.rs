@@ -13,9 +13,15 @@
 //! under small changes of pose or between the two readings of a
 //! symmetric part; every such flip is a target that jumps. A cell
 //! classifier has no slot order to learn, says "both sides" when the
-//! features cannot tell, and regresses only a sub-cell remainder. On the
-//! L-connector the slot regressor left 53–56% of sibling centres beyond
-//! ε = 20 px after 800 steps.
+//! features cannot tell, and regresses only a sub-cell remainder. Two
+//! 12-minute L-connector runs side by side (~900 steps each): 58% of the
+//! sibling centres within ε = 20 px with regressed slots, 76% with the map
+//! (median error 16.8 → 9.8 px; instance AP50 0.22 → 0.30).
+//!
+//! The map is trained with a prior of 2% per cell and stays cautious long
+//! into training, so its peaks are read from a low probability
+//! ([`crate::config::RoiConfig::sibling_thresh`], 0.1): a spurious v costs
+//! little, since a link needs the confirmation of the other part.
 //!
 //! Cell `(i, j)` (row i along the frame's y axis, column j along x) has
 //! its centre at frame point `((j + ½)/G − ½, (i + ½)/G − ½)` in units of
