@@ -4,6 +4,7 @@
 
 use crate::config::RPN_BOX_WEIGHTS;
 use partseg_core::rbox::{decode_deltas, nms, RBox};
+use rayon::prelude::*;
 
 /// One level's RPN output for one image, on the CPU.
 pub struct LevelOutput<'a> {
@@ -24,36 +25,42 @@ pub fn proposals(
     post_nms: usize,
     nms_thresh: f64,
 ) -> Vec<(RBox, f32)> {
-    let mut all = Vec::new();
-    for lv in levels {
-        let mut order: Vec<usize> = (0..lv.logits.len()).collect();
-        let k = pre_nms.min(order.len());
-        if k == 0 {
-            continue;
-        }
-        order.select_nth_unstable_by(k - 1, |&a, &b| lv.logits[b].total_cmp(&lv.logits[a]));
-        order.truncate(k);
-        let mut boxes = Vec::with_capacity(k);
-        let mut scores = Vec::with_capacity(k);
-        for &i in &order {
-            let d = deltas_at(lv.deltas, i);
-            let b = decode_deltas(&lv.anchors[i], d, RPN_BOX_WEIGHTS);
-            let finite = b.to_array().iter().all(|v| v.is_finite());
-            if finite && b.w >= MIN_SIDE && b.h >= MIN_SIDE {
-                boxes.push(b);
-                scores.push(lv.logits[i] as f64);
-            }
-        }
-        for i in nms(&boxes, &scores, nms_thresh) {
-            all.push((boxes[i], scores[i] as f32));
-        }
-    }
+    // Levels are independent until the final ranking: one task each.
+    let mut all: Vec<(RBox, f32)> = levels
+        .par_iter()
+        .flat_map_iter(|lv| level_proposals(lv, pre_nms, nms_thresh))
+        .collect();
     all.sort_by(|a, b| b.1.total_cmp(&a.1));
     all.truncate(post_nms);
     all
 }
 
-/// The five box deltas of row `i` of a flat `[n, 5]` f32 buffer, as f64.
+/// The `pre_nms` best anchors of one level, decoded and suppressed.
+fn level_proposals(lv: &LevelOutput, pre_nms: usize, nms_thresh: f64) -> Vec<(RBox, f32)> {
+    let mut order: Vec<usize> = (0..lv.logits.len()).collect();
+    let k = pre_nms.min(order.len());
+    if k == 0 {
+        return Vec::new();
+    }
+    order.select_nth_unstable_by(k - 1, |&a, &b| lv.logits[b].total_cmp(&lv.logits[a]));
+    order.truncate(k);
+    let mut boxes = Vec::with_capacity(k);
+    let mut scores = Vec::with_capacity(k);
+    for &i in &order {
+        let d = deltas_at(lv.deltas, i);
+        let b = decode_deltas(&lv.anchors[i], d, RPN_BOX_WEIGHTS);
+        let finite = b.to_array().iter().all(|v| v.is_finite());
+        if finite && b.w >= MIN_SIDE && b.h >= MIN_SIDE {
+            boxes.push(b);
+            scores.push(lv.logits[i] as f64);
+        }
+    }
+    nms(&boxes, &scores, nms_thresh)
+        .into_iter()
+        .map(|i| (boxes[i], scores[i] as f32))
+        .collect()
+}
+
 pub fn deltas_at(flat: &[f32], i: usize) -> [f64; 5] {
     std::array::from_fn(|k| flat[5 * i + k] as f64)
 }

@@ -107,18 +107,15 @@ pub struct CpuMap {
 impl CpuMap {
     pub fn new(features: &Tensor<4>) -> CpuMap {
         let [_, c, h, w] = features.dims();
-        let chw = features
+        // The backend lays the channels last (one contiguous run per cell,
+        // what the pooling reads) faster than a loop here would.
+        let hwc = features
             .clone()
+            .permute([0, 2, 3, 1])
             .into_data()
             .convert::<f32>()
             .try_to_vec::<f32>()
             .expect("f32 features");
-        let mut hwc = vec![0.0; c * h * w];
-        for ch in 0..c {
-            for (i, &v) in chw[ch * h * w..(ch + 1) * h * w].iter().enumerate() {
-                hwc[i * c + ch] = v;
-            }
-        }
         CpuMap { c, h, w, hwc }
     }
 
