@@ -10,8 +10,12 @@
 //! also `≤ ε`: the link is confirmed from both ends. Linked parts form
 //! instances, by union–find over the links taken most certain first (lowest
 //! forward + back error), where a link that would give an object more parts
-//! than its parts predict (`|{v}| + 1`) is refused: with noisy offsets, one
-//! wrong link would otherwise weld two objects together. Candidates come from
+//! than it can have is refused: with noisy offsets, one wrong link would
+//! otherwise weld two objects together. An object can have the part count of
+//! its class when [`Params::class_parts`] knows it (a trained model records
+//! it from its training set), else as many parts as its parts predict
+//! (`|{v}| + 1`). The class count lets chains form: a wrench part sees only
+//! its near siblings, yet the links along the wrench join all five. Candidates come from
 //! a uniform grid of cell size ε over the φ's, so each query looks at 3×3
 //! cells: the queries are O(n) for bounded density, and sorting the ≤ n·N
 //! links adds an O(n log n) that stays negligible (see the benchmark).
@@ -24,8 +28,9 @@
 //! σ = 4 px.
 //!
 //! A part that links to nothing is dropped — an isolated false positive —
-//! unless it predicts no valid v at all (an object of a single part), in which
-//! case it is an instance by itself.
+//! unless it can have no sibling (its class has one part or, for a class of
+//! unknown count, it predicts no valid v), in which case it is an instance by
+//! itself.
 //!
 //! # The instance
 //! mask = union of its parts' masks, closed (dilate then erode, radius
@@ -87,6 +92,8 @@ pub struct Params {
     pub eps: f64,
     /// Radius of the closing applied to each instance mask.
     pub close_radius: u32,
+    /// Category id → the most parts an object of it has (module docs).
+    pub class_parts: BTreeMap<u64, usize>,
 }
 
 impl Default for Params {
@@ -94,13 +101,29 @@ impl Default for Params {
         Params {
             eps: 20.0,
             close_radius: 1,
+            class_parts: BTreeMap::new(),
         }
     }
 }
 
+/// The most parts the object of part `q` can have (module docs).
+fn part_cap(q: &PartPred, class_parts: &BTreeMap<u64, usize>) -> usize {
+    class_parts
+        .get(&q.class)
+        .copied()
+        .unwrap_or(q.v.len() + 1)
+        .max(1)
+}
+
 /// Groups parts by bidirectional ε-matching of their offsets (module docs).
 pub fn bidirectional(parts: &[PartPred], p: &Params) -> Vec<Instance> {
-    instances(parts, &bidirectional_groups(parts, p), p.close_radius)
+    let caps: Vec<usize> = parts.iter().map(|q| part_cap(q, &p.class_parts)).collect();
+    instances(
+        parts,
+        &bidirectional_groups(parts, p),
+        &caps,
+        p.close_radius,
+    )
 }
 
 /// The part groups of [`bidirectional`] (every part in exactly one group, each
@@ -141,10 +164,10 @@ pub fn bidirectional_groups(parts: &[PartPred], p: &Params) -> Vec<Vec<usize>> {
         }
     }
     // Most certain links first; a link that would make an object of more
-    // parts than its parts predict (|v| + 1) joins two objects: refuse it.
+    // parts than it can have joins two objects: refuse it.
     links.sort_unstable_by(|a, b| a.0.total_cmp(&b.0));
     let mut groups = UnionFind::new(parts.len());
-    groups.cap = parts.iter().map(|q| q.v.len() + 1).collect();
+    groups.cap = parts.iter().map(|q| part_cap(q, &p.class_parts)).collect();
     for (_, i, j) in links {
         groups.union_capped(i, j);
     }
@@ -213,15 +236,21 @@ pub fn hungarian(parts: &[PartPred], p: &HungarianParams) -> Vec<Instance> {
             links.union(multi[a], multi[b]);
         }
     }
-    instances(parts, &links.groups(), p.close_radius)
+    let caps: Vec<usize> = parts.iter().map(|q| q.v.len() + 1).collect();
+    instances(parts, &links.groups(), &caps, p.close_radius)
 }
 
 /// Instances from groups of part indices: single parts survive only when
-/// they predict no sibling.
-fn instances(parts: &[PartPred], groups: &[Vec<usize>], close_radius: u32) -> Vec<Instance> {
+/// they can have no sibling (`caps[i]`, the most parts of i's object, is 1).
+fn instances(
+    parts: &[PartPred],
+    groups: &[Vec<usize>],
+    caps: &[usize],
+    close_radius: u32,
+) -> Vec<Instance> {
     groups
         .iter()
-        .filter(|g| g.len() > 1 || parts[g[0]].v.is_empty())
+        .filter(|g| g.len() > 1 || caps[g[0]] == 1)
         .map(|g| make_instance(parts, g.clone(), close_radius))
         .collect()
 }
@@ -307,7 +336,7 @@ impl<'a> Grid<'a> {
 }
 
 /// Disjoint sets with path halving and union by size; each set may carry a
-/// cap on its size (the fewest parts any member predicts).
+/// cap on its size (the smallest of its members' caps).
 struct UnionFind {
     parent: Vec<usize>,
     size: Vec<usize>,

@@ -170,3 +170,49 @@ fn a_link_that_would_exceed_the_predicted_part_count_is_refused() {
         assert!(inst.iter().any(|i| &i.mask == m));
     }
 }
+
+/// A 12×12 square part at `x0` of `class` with visible centre = complete
+/// centre and the given v's.
+fn square(x0: u32, class: u64, v: Vec<(f64, f64)>) -> PartPred {
+    PartPred {
+        mask: Mask::from_fn(W, H, Rect::new(x0, 10, 12, 12), |_, _| true),
+        score: 0.9,
+        class,
+        visible_centre: (x0 as f64 + 6.0, 16.0),
+        u: (0.0, 0.0),
+        v,
+    }
+}
+
+#[test]
+fn class_part_counts_let_chains_form_and_keep_single_part_classes() {
+    // Three parts in a row whose ends see only their neighbour (as far
+    // siblings outside a network's context would be), and a one-part object
+    // of class 2 with a spurious v.
+    let parts = vec![
+        square(10, 1, vec![(20.0, 0.0)]),
+        square(30, 1, vec![(-20.0, 0.0), (20.0, 0.0)]),
+        square(50, 1, vec![(-20.0, 0.0)]),
+        square(120, 2, vec![(30.0, 30.0)]),
+    ];
+    let inst = bidirectional(&parts, &Params::default());
+    let groups: Vec<&[usize]> = inst.iter().map(|i| i.parts.as_slice()).collect();
+    assert_eq!(
+        groups,
+        [&[0, 1][..]],
+        "by predicted counts, an end part caps its object at 2 parts"
+    );
+    let known = Params {
+        class_parts: [(1, 3), (2, 1)].into(),
+        ..Params::default()
+    };
+    let inst = bidirectional(&parts, &known);
+    let groups: Vec<&[usize]> = inst.iter().map(|i| i.parts.as_slice()).collect();
+    assert_eq!(groups, [&[0, 1, 2][..], &[3][..]]);
+    // The class count still refuses a fourth part.
+    let two = Params {
+        class_parts: [(1, 2)].into(),
+        ..Params::default()
+    };
+    assert_eq!(bidirectional(&parts, &two).len(), 1);
+}

@@ -17,7 +17,7 @@ fn main() -> anyhow::Result<()> {
     let args: Vec<String> = std::env::args().collect();
     let set = load_train_set(std::path::Path::new(&args[1]))?;
     let preset = args.get(2).map(String::as_str).unwrap_or("default");
-    let mut cfg = NetConfig::preset(preset, set.classes.len(), set.max_parts)?;
+    let mut cfg = NetConfig::preset(preset, set.classes.len(), set.max_parts())?;
     if let Some(c) = args.get(3) {
         cfg.train_size = c.parse()?;
     }
@@ -25,7 +25,7 @@ fn main() -> anyhow::Result<()> {
     let batch: Vec<_> = (0..2)
         .map(|i| augment(&set.scenes[i], cfg.train_size, &mut rng))
         .collect();
-    let info = ModelInfo::new(cfg.clone(), set.classes.clone());
+    let info = ModelInfo::new(cfg.clone(), set.classes.clone(), set.class_parts.clone());
     let mut tr = Trainer::new(info, TrainOptions::default(), &Device::flex());
     let t_aug = median_secs(3, || {
         augment(&set.scenes[0], cfg.train_size, &mut rng);

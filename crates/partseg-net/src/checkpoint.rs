@@ -13,14 +13,15 @@ use burn::tensor::Device;
 use partseg_core::coco::Category;
 use partseg_core::fsio;
 use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
 use std::path::Path;
 
 pub const FORMAT: &str = "partseg-model";
-/// Version 3: the correlation head predicts a sibling map
-/// ([`crate::siblings`]) instead of K regressed v-slots. Version 2 made it
-/// a module of its own with context features (version 1 had it inside
-/// the box head).
-pub const VERSION: u32 = 3;
+/// Version 4: the mask head has one output channel per class. Version 3:
+/// the correlation head predicts a sibling map ([`crate::siblings`])
+/// instead of K regressed v-slots. Version 2 made it a module of its own
+/// with context features (version 1 had it inside the box head).
+pub const VERSION: u32 = 4;
 
 /// The JSON side of a model.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
@@ -30,19 +31,34 @@ pub struct ModelInfo {
     pub config: NetConfig,
     /// Class `i` of the network is `classes[i]`.
     pub classes: Vec<Category>,
+    /// The most parts of one object of class `i`, from the training set:
+    /// aggregation caps an object's size by it. Empty in models saved
+    /// before it was recorded (aggregation then caps by the predicted v's).
+    #[serde(default)]
+    pub class_parts: Vec<usize>,
     /// Training steps done.
     pub step: usize,
 }
 
 impl ModelInfo {
-    pub fn new(config: NetConfig, classes: Vec<Category>) -> ModelInfo {
+    pub fn new(config: NetConfig, classes: Vec<Category>, class_parts: Vec<usize>) -> ModelInfo {
         ModelInfo {
             format: FORMAT.into(),
             version: VERSION,
             config,
             classes,
+            class_parts,
             step: 0,
         }
+    }
+
+    /// COCO category id → the most parts of one of its objects.
+    pub fn class_parts_by_id(&self) -> BTreeMap<u64, usize> {
+        self.classes
+            .iter()
+            .zip(&self.class_parts)
+            .map(|(c, &n)| (c.id, n))
+            .collect()
     }
 }
 
@@ -98,8 +114,17 @@ pub fn load_info(dir: &Path) -> Result<ModelInfo> {
             path.display()
         );
     }
-    serde_json::from_value(v)
-        .with_context(|| format!("{}: malformed model description", path.display()))
+    let info: ModelInfo = serde_json::from_value(v)
+        .with_context(|| format!("{}: malformed model description", path.display()))?;
+    if !info.class_parts.is_empty() && info.class_parts.len() != info.classes.len() {
+        bail!(
+            "{}: class_parts has {} entries for {} classes",
+            path.display(),
+            info.class_parts.len(),
+            info.classes.len()
+        );
+    }
+    Ok(info)
 }
 
 /// Loads the model in folder `dir` onto `device`.

@@ -33,8 +33,15 @@ pub struct TrainSet {
     pub scenes: Vec<Scene>,
     /// Class `i` of the network.
     pub classes: Vec<Category>,
-    /// The most parts of one instance (N_max).
-    pub max_parts: usize,
+    /// The most parts of one instance of class `i`.
+    pub class_parts: Vec<usize>,
+}
+
+impl TrainSet {
+    /// The most parts of one instance of any class (N_max).
+    pub fn max_parts(&self) -> usize {
+        self.class_parts.iter().copied().max().unwrap_or(1)
+    }
 }
 
 /// The detection target of an annotated part, if it has visible pixels.
@@ -58,13 +65,13 @@ pub fn load_train_set(dir: &Path) -> Result<TrainSet> {
     let class_of: HashMap<u64, usize> =
         classes.iter().enumerate().map(|(i, c)| (c.id, i)).collect();
     let mut by_image: HashMap<u64, Vec<GtPart>> = HashMap::new();
-    let mut max_parts = 1;
+    let mut class_parts = vec![1; classes.len()];
     let mut with_parts = 0;
     for a in &ds.coco.annotations {
         let Some(parts) = &a.parts else { continue };
         with_parts += 1;
-        max_parts = max_parts.max(parts.len());
         let class = class_of[&a.category_id];
+        class_parts[class] = class_parts[class].max(parts.len());
         for (k, p) in parts.iter().enumerate() {
             if !p.has_mask {
                 continue;
@@ -98,7 +105,7 @@ pub fn load_train_set(dir: &Path) -> Result<TrainSet> {
     Ok(TrainSet {
         scenes,
         classes,
-        max_parts,
+        class_parts,
     })
 }
 

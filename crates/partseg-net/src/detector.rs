@@ -79,6 +79,17 @@ impl LossParts {
     pub fn total(&self) -> f32 {
         self.rpn_cls + self.rpn_box + self.cls + self.rbox + self.mask + self.offset + self.siblings
     }
+
+    /// Adds `w` times every term of `o` (a batch's mean of per-image terms).
+    pub fn add_scaled(&mut self, o: &LossParts, w: f32) {
+        self.rpn_cls += w * o.rpn_cls;
+        self.rpn_box += w * o.rpn_box;
+        self.cls += w * o.cls;
+        self.rbox += w * o.rbox;
+        self.mask += w * o.mask;
+        self.offset += w * o.offset;
+        self.siblings += w * o.siblings;
+    }
 }
 
 /// One detected part.
@@ -356,6 +367,7 @@ pub fn train_loss(
     let (mut box_pooled, mut mask_pooled, mut targets, mut mask_targets) =
         (vec![], vec![], vec![], vec![]);
     let mut ctx_pooled = vec![];
+    let mut mask_classes = vec![];
     for (b, im) in images.iter().enumerate() {
         rpn_loss(&mut sum, cfg, &rpn, b, &anchors, im, rng);
         let props = cpu.proposals(
@@ -379,6 +391,7 @@ pub fn train_loss(
         let mboxes: Vec<RBox> = mask_rows.iter().map(|&(r, _)| t.boxes[r]).collect();
         for &(r, g) in mask_rows {
             mask_targets.extend(frame::mask_target(&im.parts[g].mask, &t.boxes[r], side));
+            mask_classes.push(im.parts[g].class);
         }
         if !mboxes.is_empty() {
             mask_pooled.push(pool(&fb, &strides, &cfg.anchors, &mboxes, mask_op));
@@ -398,7 +411,9 @@ pub fn train_loss(
         }
     }
     if !mask_pooled.is_empty() {
-        let logits = net.mask_head.forward(Tensor::cat(mask_pooled, 0));
+        let logits = net
+            .mask_head
+            .forward(Tensor::cat(mask_pooled, 0), &mask_classes);
         let [m, s, _] = logits.dims();
         let tgt: Vec<f32> = mask_targets.iter().map(|&v: &u8| v as f32).collect();
         let l = bce_with_logits(logits, tensor(tgt, [m, s, s], &device)).mean();
@@ -657,10 +672,11 @@ pub fn detect(
         size: cfg.roi.mask_pool,
         sampling: cfg.roi.sampling,
     };
+    let classes: Vec<usize> = kept.iter().map(|&i| cands[i].1).collect();
     let ctx: Vec<RBox> = boxes.iter().map(|b| context_box(cfg, b)).collect();
     // The mask and correlation heads side by side (see `mask_probs`).
     let (probs, (u, sib_p, sib_off)) = rayon::join(
-        || mask_probs(net, pool(&boxes, mask_op)),
+        || mask_probs(net, pool(&boxes, mask_op), &classes),
         || {
             let corr = net
                 .corr_head
@@ -699,22 +715,23 @@ pub fn detect(
         .collect()
 }
 
-/// Mask probabilities (`[R, S, S]`, flattened) of pooled RoIs `[R, F, P, P]`,
-/// the two halves of the batch side by side: one flex forward of these
-/// small convolutions keeps about one core of two busy (mask head 68 →
-/// 49 ms for 120 RoIs). GroupNorm works per RoI, so the halves give the
-/// values of one batch.
-fn mask_probs(net: &PartNet, pooled: Tensor<4>) -> Vec<f32> {
+/// Mask probabilities (`[R, S, S]`, flattened) of pooled RoIs `[R, F, P, P]`
+/// of classes `classes`, the two halves of the batch side by side: one flex
+/// forward of these small convolutions keeps about one core of two busy
+/// (mask head 68 → 49 ms for 120 RoIs). GroupNorm works per RoI, so the
+/// halves give the values of one batch.
+fn mask_probs(net: &PartNet, pooled: Tensor<4>, classes: &[usize]) -> Vec<f32> {
     let n = pooled.dims()[0];
-    let forward = |x: Tensor<4>| floats(sigmoid(net.mask_head.forward(x)));
+    let forward = |x: Tensor<4>, c: &[usize]| floats(sigmoid(net.mask_head.forward(x, c)));
     if n < 2 {
-        return forward(pooled);
+        return forward(pooled, classes);
     }
     let (a, b) = (
         pooled.clone().narrow(0, 0, n / 2),
         pooled.narrow(0, n / 2, n - n / 2),
     );
-    let (pa, pb) = rayon::join(|| forward(a), || forward(b));
+    let (ca, cb) = classes.split_at(n / 2);
+    let (pa, pb) = rayon::join(|| forward(a, ca), || forward(b, cb));
     [pa, pb].concat()
 }
 
@@ -733,8 +750,9 @@ mod tests {
             burn::tensor::Distribution::Normal(0.0, 1.0),
             &d,
         );
-        let one = floats(sigmoid(net.mask_head.forward(pooled.clone())));
-        assert_eq!(mask_probs(&net, pooled), one);
+        let classes = [0, 1, 1, 0, 1];
+        let one = floats(sigmoid(net.mask_head.forward(pooled.clone(), &classes)));
+        assert_eq!(mask_probs(&net, pooled, &classes), one);
     }
 
     #[test]

@@ -285,19 +285,32 @@ impl MaskHead {
             up: ConvTranspose2dConfig::new([cin, d], [2, 2])
                 .with_stride([2, 2])
                 .init(device),
-            out: conv(d, 1, 1, device),
+            out: conv(d, c.num_classes, 1, device),
         }
     }
 
-    /// `[R, F, P, P]` → `[R, 2P, 2P]` logits.
-    pub fn forward(&self, pooled: Tensor<4>) -> Tensor<3> {
+    /// `[R, F, P, P]` → `[R, 2P, 2P]` logits, RoI `r` read from the
+    /// output channel of its class `classes[r]`. Per-class masks, as Mask
+    /// R-CNN's: one class-agnostic map made valve rings (a ring with
+    /// spokes) share their last layer with five bar-like classes, and the
+    /// valves' masks came out as fragments.
+    pub fn forward(&self, pooled: Tensor<4>, classes: &[usize]) -> Tensor<3> {
         let mut x = pooled;
         for l in &self.convs {
             x = l.forward(x);
         }
         let x = self.out.forward(relu(self.up.forward(x)));
-        let [r, _, h, w] = x.dims();
-        x.reshape([r, h, w])
+        let [r, nc, h, w] = x.dims();
+        let device = x.device();
+        let mut one_hot = vec![0.0f32; r * nc];
+        for (i, &c) in classes.iter().enumerate() {
+            one_hot[i * nc + c] = 1.0;
+        }
+        let pick: Tensor<4> = Tensor::from_data(
+            burn::tensor::TensorData::new(one_hot, [r, nc, 1, 1]),
+            &device,
+        );
+        (x * pick).sum_dim(1).reshape([r, h, w])
     }
 }
 
@@ -349,9 +362,39 @@ mod tests {
         assert_eq!(corr.sibling_offsets.dims(), [5, 64, 2]);
         assert_eq!(
             net.mask_head
-                .forward(Tensor::zeros([5, 32, 14, 14], &d))
+                .forward(Tensor::zeros([5, 32, 14, 14], &d), &[0, 1, 2, 0, 1])
                 .dims(),
             [5, 28, 28]
         );
+    }
+
+    #[test]
+    fn each_rois_mask_is_its_class_channel() {
+        let d = Device::flex();
+        let c = NetConfig::preset("tiny", 3, 4).unwrap();
+        let head = MaskHead::new(&c, &d);
+        let pooled: Tensor<4> = Tensor::random(
+            [3, 32, 14, 14],
+            burn::tensor::Distribution::Normal(0.0, 1.0),
+            &d,
+        );
+        let rows = |classes: &[usize]| -> Vec<Vec<f32>> {
+            let t = head.forward(pooled.clone(), classes);
+            (0..3)
+                .map(|i| {
+                    t.clone()
+                        .narrow(0, i, 1)
+                        .into_data()
+                        .try_to_vec::<f32>()
+                        .unwrap()
+                })
+                .collect()
+        };
+        let per_class: Vec<Vec<Vec<f32>>> = (0..3).map(|k| rows(&[k; 3])).collect();
+        assert_ne!(per_class[0][0], per_class[1][0], "the channels differ");
+        let mixed = rows(&[2, 0, 1]);
+        for (i, k) in [2, 0, 1].into_iter().enumerate() {
+            assert_eq!(mixed[i], per_class[k][i]);
+        }
     }
 }

@@ -11,20 +11,22 @@
 //! 0.55 at ~800 steps), so it is the default.
 
 use crate::checkpoint::{self, Model, ModelInfo};
+use crate::config::NetConfig;
 use crate::data::{batches, Scene, TrainSet};
-use crate::detector::{train_loss, LossParts};
+use crate::detector::{train_loss, LossParts, TrainImage};
 use crate::infer::{results, segment};
 use crate::model::PartNet;
 use anyhow::Result;
 use burn::grad_clipping::GradientClippingConfig;
 use burn::module::Module;
 use burn::optim::decay::WeightDecayConfig;
-use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
+use burn::optim::{AdamConfig, GradientsAccumulator, GradientsParams, ModuleOptimizer};
 use burn::tensor::Device;
 use partseg_core::aggregate::Params;
 use partseg_core::coco::Dataset;
 use partseg_core::eval::{evaluate, Summary};
 use rand::SeedableRng;
+use rayon::prelude::*;
 use std::path::Path;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -161,14 +163,12 @@ impl Trainer {
     /// One optimisation step on `batch`, `elapsed` into this run.
     pub fn step(
         &mut self,
-        batch: &[crate::detector::TrainImage],
+        batch: &[TrainImage],
         elapsed: Duration,
         rng: &mut impl rand::Rng,
     ) -> (LossParts, f64) {
         let lr = lr_at(&self.opts, self.info.step, elapsed);
-        let refs: Vec<_> = batch.iter().collect();
-        let (loss, parts) = train_loss(&self.net, &self.info.config, &refs, rng);
-        let grads = GradientsParams::from_grads(loss.backward(), &self.net);
+        let (grads, parts) = batch_gradients(&self.net, &self.info.config, batch, rng);
         self.net = self.optim.step(lr, self.net.clone(), grads);
         self.info.step += 1;
         (parts, lr)
@@ -229,6 +229,45 @@ impl Trainer {
         }
         self.save(out)
     }
+}
+
+/// The gradients of the batch's mean loss, each image's forward and
+/// backward pass on its own thread.
+///
+/// Why: burn-flex keeps about one core busy on a detection step, and a
+/// graph is differentiated under one lock, so images sharing a graph run
+/// one after the other. Each image gets its own autodiff copy of the net
+/// (`valid().train()`: the same parameters and ids, a graph of its own);
+/// the per-image gradients, each of loss / batch size, are then summed in
+/// image order. Image `i` samples with its own seed drawn from `rng`, so
+/// the step does not depend on the thread count. On the 2-core machine a
+/// batch of 2 takes 0.6 s instead of 1.0 s.
+pub fn batch_gradients(
+    net: &PartNet,
+    cfg: &NetConfig,
+    batch: &[TrainImage],
+    rng: &mut impl rand::Rng,
+) -> (GradientsParams, LossParts) {
+    let seeds: Vec<u64> = batch.iter().map(|_| rng.gen()).collect();
+    let n = batch.len() as f64;
+    let per_image: Vec<(GradientsParams, LossParts)> = batch
+        .par_iter()
+        .zip(seeds)
+        .map(|(im, seed)| {
+            let copy = net.valid().train();
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+            let (loss, parts) = train_loss(&copy, cfg, &[im], &mut rng);
+            let grads = GradientsParams::from_grads((loss / n).backward(), &copy);
+            (grads, parts)
+        })
+        .collect();
+    let mut acc = GradientsAccumulator::<PartNet>::new();
+    let mut mean = LossParts::default();
+    for (grads, parts) in per_image {
+        acc.accumulate(net, grads);
+        mean.add_scaled(&parts, 1.0 / n as f32);
+    }
+    (acc.grads(), mean)
 }
 
 impl PartNet {

@@ -1,18 +1,25 @@
 //! The tiny preset learns one synthetic scene of L-shaped objects (two
 //! rectangular parts each): the loss falls and, after aggregation, mask
 //! AP50 on that scene reaches 0.9 in 200 steps (about two minutes on an
-//! idle 2-core CPU). Also:
-//! a saved model loads back and gives identical outputs.
+//! idle 2-core CPU). Also: a saved model loads back and gives identical
+//! outputs, and a batch's gradients (one thread and graph per image) are
+//! the mean of each image's gradients on the net itself.
 
+use burn::module::{Module, ModuleVisitor, Param};
+use burn::optim::GradientsParams;
 use burn::tensor::Device;
 use partseg_core::coco::{Annotation, Category, Dataset, ImageInfo, Segmentation};
 use partseg_core::mask::{Mask, Rect};
 use partseg_core::rle::mask_to_json;
 use partseg_net::checkpoint::{self, ModelInfo};
 use partseg_net::config::NetConfig;
-use partseg_net::data::{gt_part, Scene, TrainSet};
-use partseg_net::detector::{detect, normalise};
-use partseg_net::train::{validate, Observer, StepReport, TrainOptions, Trainer, ValSet};
+use partseg_net::data::{augment, gt_part, Scene, TrainSet};
+use partseg_net::detector::{detect, normalise, train_loss};
+use partseg_net::model::PartNet;
+use partseg_net::train::{
+    batch_gradients, validate, Observer, StepReport, TrainOptions, Trainer, ValSet,
+};
+use rand::{Rng, SeedableRng};
 use std::time::Instant;
 
 const W: u32 = 128;
@@ -115,7 +122,7 @@ fn tiny_preset_overfits_one_scene_and_round_trips() {
     let (sc, gt) = scene();
     let mut cfg = NetConfig::preset("tiny", 1, 2).unwrap();
     cfg.train_size = W as usize;
-    let info = ModelInfo::new(cfg, vec![category()]);
+    let info = ModelInfo::new(cfg, vec![category()], vec![2]);
     let opts = TrainOptions {
         steps: 200,
         time_limit: None,
@@ -130,7 +137,7 @@ fn tiny_preset_overfits_one_scene_and_round_trips() {
     let set = TrainSet {
         scenes: vec![sc.clone()],
         classes: vec![category()],
-        max_parts: 2,
+        class_parts: vec![2],
     };
     let val = ValSet {
         gt,
@@ -161,7 +168,7 @@ fn tiny_preset_overfits_one_scene_and_round_trips() {
     assert_eq!(m.info.step, tr.info.step);
     let px: Vec<f32> = sc.image.as_raw().iter().map(|&v| normalise(v)).collect();
     let a = detect(&m.net, &m.info.config, &px, W as usize, H as usize);
-    let trained = burn::module::Module::valid(&tr.net);
+    let trained = tr.net.valid();
     let b = detect(&trained, &tr.info.config, &px, W as usize, H as usize);
     assert_eq!(a.len(), b.len());
     for (p, q) in a.iter().zip(&b) {
@@ -171,4 +178,64 @@ fn tiny_preset_overfits_one_scene_and_round_trips() {
         );
         assert_eq!(p.score, q.score);
     }
+}
+
+/// The largest difference between two gradient sets over `net`'s
+/// parameters, relative to each parameter's largest gradient (∞ when a
+/// parameter has a gradient in one set only).
+struct GradDiff<'a>(&'a GradientsParams, &'a GradientsParams, f32);
+impl ModuleVisitor for GradDiff<'_> {
+    fn visit_float<const D: usize>(&mut self, p: &Param<burn::tensor::Tensor<D>>) {
+        let d = match (self.0.get::<D>(p.id), self.1.get::<D>(p.id)) {
+            (Some(a), Some(b)) => {
+                let diff = (a.clone() - b).abs().max().into_scalar::<f32>();
+                diff / a.abs().max().into_scalar::<f32>().max(1e-12)
+            }
+            (None, None) => 0.0,
+            _ => f32::INFINITY,
+        };
+        self.2 = self.2.max(d);
+    }
+}
+
+#[test]
+fn batch_gradients_are_the_mean_of_each_images_gradients() {
+    let (sc, _) = scene();
+    let mut cfg = NetConfig::preset("tiny", 1, 2).unwrap();
+    cfg.train_size = 96;
+    let device = Device::flex().autodiff();
+    device.seed(3);
+    let net = PartNet::new(&cfg, &device);
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+    let batch: Vec<_> = (0..2).map(|_| augment(&sc, 96, &mut rng)).collect();
+    let mut seeds = rng.clone();
+    let (grads, parts) = batch_gradients(&net, &cfg, &batch, &mut rng);
+    // The same losses one after the other, on the net itself.
+    let mut expected = None::<GradientsParams>;
+    let mut total = 0.0;
+    for im in &batch {
+        let mut r = rand_chacha::ChaCha8Rng::seed_from_u64(seeds.gen());
+        let (loss, p) = train_loss(&net, &cfg, &[im], &mut r);
+        total += p.total() / 2.0;
+        let g = GradientsParams::from_grads((loss / 2.0).backward(), &net);
+        expected = Some(match expected {
+            None => g,
+            Some(prev) => {
+                let mut acc = burn::optim::GradientsAccumulator::<PartNet>::new();
+                acc.accumulate(&net, prev);
+                acc.accumulate(&net, g);
+                acc.grads()
+            }
+        });
+    }
+    let expected = expected.unwrap();
+    assert_eq!(grads.len(), expected.len());
+    let mut diff = GradDiff(&expected, &grads, 0.0);
+    net.visit(&mut diff);
+    assert!(diff.2 < 1e-5, "relative gradient difference {}", diff.2);
+    assert!(
+        (parts.total() - total).abs() < 1e-5 * total,
+        "{} vs {total}",
+        parts.total()
+    );
 }

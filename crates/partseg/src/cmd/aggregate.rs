@@ -112,6 +112,7 @@ fn group(parts: &[partseg_core::aggregate::PartPred], args: &Args) -> Vec<Instan
             &Params {
                 eps: args.eps,
                 close_radius: args.close_radius,
+                ..Params::default()
             },
         ),
         Method::Hungarian => hungarian(

@@ -136,14 +136,18 @@ pub fn run(args: Args) -> Result<()> {
             t
         }
         None => {
-            let mut cfg = NetConfig::preset(&args.preset, set.classes.len(), set.max_parts)?;
+            let mut cfg = NetConfig::preset(&args.preset, set.classes.len(), set.max_parts())?;
             if let Some(c) = args.crop {
                 if c < 64 || c % 16 != 0 {
                     bail!("--crop must be a multiple of 16, at least 64, not {c}");
                 }
                 cfg.train_size = c;
             }
-            Trainer::new(ModelInfo::new(cfg, set.classes.clone()), opts, &device)
+            Trainer::new(
+                ModelInfo::new(cfg, set.classes.clone(), set.class_parts.clone()),
+                opts,
+                &device,
+            )
         }
     };
     println!(
