@@ -60,7 +60,14 @@ fn main() -> anyhow::Result<()> {
         let px: Vec<f32> = img.as_raw().iter().map(|&v| normalise(v)).collect();
         let (w, h) = (img.width(), img.height());
         for d in detect(&model.net, &model.info.config, &px, w as usize, h as usize) {
-            let m = paste(&d.probs, d.side, &d.rbox, w, h);
+            let m = paste(
+                &d.probs,
+                d.side,
+                &d.rbox,
+                w,
+                h,
+                model.info.config.roi.mask_thresh,
+            );
             let best = parts
                 .iter()
                 .map(|(g, p)| (g.iou(&m), p))

@@ -72,6 +72,12 @@ pub struct RoiConfig {
     /// at 0.1, 0.082 at 0.05, and a per-class cap on the number of v's
     /// (the class's part count − 1) lowered it to 0.076.
     pub sibling_thresh: f64,
+    /// A pasted mask keeps the pixels at least this probable. An inference
+    /// setting: on occluded parts the head hedges (a valve's ring comes out
+    /// at 0.3–0.55), and on the six-object validation set at 6661 steps
+    /// 0.4 gave mask AP50 / AP75 / mIoU 0.221 / 0.122 / 0.239 against
+    /// 0.215 / 0.118 / 0.221 at 0.5 and 0.218 / 0.116 / 0.251 at 0.3.
+    pub mask_thresh: f64,
     pub score_thresh: f64,
     pub nms: f64,
     pub max_detections: usize,
@@ -122,6 +128,7 @@ impl NetConfig {
                 corr_min_context: 128.0,
                 corr_grid: 8,
                 sibling_thresh: 0.1,
+                mask_thresh: 0.4,
                 score_thresh: 0.3,
                 nms: 0.5,
                 max_detections: 200,

@@ -74,8 +74,8 @@ pub fn mask_target(m: &Mask, b: &RBox, side: usize) -> Vec<u8> {
 /// Pastes a `side × side` grid of probabilities in the frame of `b` into a
 /// `width × height` image: each pixel centre inside the box is mapped into
 /// the frame, interpolated bilinearly between cell centres (clamped at the
-/// outer half-cells) and kept when ≥ 0.5.
-pub fn paste(probs: &[f32], side: usize, b: &RBox, width: u32, height: u32) -> Mask {
+/// outer half-cells) and kept when ≥ `thresh`.
+pub fn paste(probs: &[f32], side: usize, b: &RBox, width: u32, height: u32, thresh: f64) -> Mask {
     let (a, bb) = axes(b);
     let (xs, ys): (Vec<f64>, Vec<f64>) = b.corners().iter().cloned().unzip();
     let lo = |v: &[f64], max: u32| {
@@ -119,7 +119,7 @@ pub fn paste(probs: &[f32], side: usize, b: &RBox, width: u32, height: u32) -> M
         let (j0, i0) = (j0 as i64, i0 as i64);
         let v = (1.0 - fi) * ((1.0 - fj) * cell(i0, j0) + fj * cell(i0, j0 + 1))
             + fi * ((1.0 - fj) * cell(i0 + 1, j0) + fj * cell(i0 + 1, j0 + 1));
-        v >= 0.5
+        v >= thresh
     })
 }
 
@@ -179,12 +179,21 @@ mod tests {
             .into_iter()
             .map(|v| v as f32)
             .collect();
-        let back = paste(&t, 28, &roi, 80, 64);
+        let back = paste(&t, 28, &roi, 80, 64, 0.5);
         assert!(back.iou(&m) > 0.9, "IoU {}", back.iou(&m));
         // Nothing outside the RoI.
         assert!(back
             .pixels()
             .all(|(x, y)| roi_contains(&roi, x as f64 + 0.5, y as f64 + 0.5)));
+    }
+
+    #[test]
+    fn paste_keeps_the_cells_at_least_as_probable_as_the_threshold() {
+        let roi = RBox::new(40.0, 32.0, 30.0, 20.0, 20.0);
+        let probs = vec![0.45f32; 28 * 28];
+        assert!(paste(&probs, 28, &roi, 80, 64, 0.5).is_empty());
+        let kept = paste(&probs, 28, &roi, 80, 64, 0.4);
+        assert_eq!(kept, rotated_rect_mask(&roi, 80, 64));
     }
 
     fn roi_contains(b: &RBox, x: f64, y: f64) -> bool {

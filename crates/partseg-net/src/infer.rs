@@ -42,10 +42,11 @@ pub fn segment(model: &Model, img: &image::GrayImage, params: &Params) -> Segmen
     let detections = detect(&model.net, &model.info.config, &pixels, w, h);
     let t1 = Instant::now();
     let classes = &model.info.classes;
+    let mask_thresh = model.info.config.roi.mask_thresh;
     let mut kept = Vec::with_capacity(detections.len());
     let mut parts = Vec::with_capacity(detections.len());
     for d in detections {
-        let mask = frame::paste(&d.probs, d.side, &d.rbox, w as u32, h as u32);
+        let mask = frame::paste(&d.probs, d.side, &d.rbox, w as u32, h as u32, mask_thresh);
         // A detection whose mask comes out empty has no centre: dropped.
         let Some(c) = mask.centroid() else { continue };
         parts.push(PartPred {

@@ -261,7 +261,7 @@ impl CorrHead {
 }
 
 /// ConvGn × n on 14×14, a 2× transposed conv to 28×28, one logit per cell
-/// (class-agnostic part mask in the RoI frame).
+/// and class (the part mask in the RoI frame, read from the RoI's class).
 #[derive(Module, Debug)]
 pub struct MaskHead {
     convs: Vec<ConvGn>,
