@@ -4,7 +4,6 @@
 //! same-process baseline. Run: `cargo bench -p partseg-net --bench segment
 //! [-- MODEL]` (default: the shipped `models/default`).
 
-use partseg_core::aggregate::Params;
 use partseg_core::bench::{median_secs, print_table};
 use partseg_core::synth::catalog::PAPER_OBJECTS;
 use partseg_core::synth::{catalog_classes, Generator, SynthConfig};
@@ -38,7 +37,7 @@ fn main() -> anyhow::Result<()> {
         catalog_classes(&names)?,
         Vec::new(),
     )?;
-    let params = Params::default();
+    let params = model.info.aggregate_params();
     let (mut net, mut paste, mut agg, mut total, mut base) =
         (vec![], vec![], vec![], vec![], vec![]);
     let (mut parts, mut instances) = (0, 0);

@@ -10,10 +10,10 @@ use anyhow::{bail, Context, Result};
 use burn::optim::ModuleOptimizer;
 use burn::store::{ModuleSnapshot, SafetensorsStore};
 use burn::tensor::Device;
+use partseg_core::aggregate::Params;
 use partseg_core::coco::Category;
 use partseg_core::fsio;
 use serde::{Deserialize, Serialize};
-use std::collections::BTreeMap;
 use std::path::Path;
 
 pub const FORMAT: &str = "partseg-model";
@@ -52,13 +52,19 @@ impl ModelInfo {
         }
     }
 
-    /// COCO category id → the most parts of one of its objects.
-    pub fn class_parts_by_id(&self) -> BTreeMap<u64, usize> {
-        self.classes
-            .iter()
-            .zip(&self.class_parts)
-            .map(|(c, &n)| (c.id, n))
-            .collect()
+    /// The aggregation parameters that suit this model: its ε and its
+    /// class part counts (by COCO category id).
+    pub fn aggregate_params(&self) -> Params {
+        Params {
+            eps: self.config.roi.aggregate_eps,
+            class_parts: self
+                .classes
+                .iter()
+                .zip(&self.class_parts)
+                .map(|(c, &n)| (c.id, n))
+                .collect(),
+            ..Params::default()
+        }
     }
 }
 

@@ -29,13 +29,9 @@ pub struct Segmented {
     pub timings: Timings,
 }
 
-/// Runs the whole pipeline on a grayscale image. Aggregation caps objects
-/// by the model's class part counts, unless `params` sets a class's own.
+/// Runs the whole pipeline on a grayscale image; `params` are usually
+/// the model's own ([`crate::checkpoint::ModelInfo::aggregate_params`]).
 pub fn segment(model: &Model, img: &image::GrayImage, params: &Params) -> Segmented {
-    let mut params = params.clone();
-    for (id, n) in model.info.class_parts_by_id() {
-        params.class_parts.entry(id).or_insert(n);
-    }
     let (w, h) = (img.width() as usize, img.height() as usize);
     let t0 = Instant::now();
     let pixels: Vec<f32> = img.as_raw().iter().map(|&v| normalise(v)).collect();
@@ -60,7 +56,7 @@ pub fn segment(model: &Model, img: &image::GrayImage, params: &Params) -> Segmen
         kept.push(d);
     }
     let t2 = Instant::now();
-    let instances = bidirectional(&parts, &params);
+    let instances = bidirectional(&parts, params);
     let t3 = Instant::now();
     let timings = Timings {
         network: (t1 - t0).as_secs_f64(),

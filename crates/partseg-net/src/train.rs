@@ -22,7 +22,6 @@ use burn::module::Module;
 use burn::optim::decay::WeightDecayConfig;
 use burn::optim::{AdamConfig, GradientsAccumulator, GradientsParams, ModuleOptimizer};
 use burn::tensor::Device;
-use partseg_core::aggregate::Params;
 use partseg_core::coco::Dataset;
 use partseg_core::eval::{evaluate, Summary};
 use rand::SeedableRng;
@@ -117,7 +116,7 @@ pub fn validate(net: &PartNet, info: &ModelInfo, val: &ValSet) -> Result<Summary
     };
     let mut all = Vec::new();
     for (im, img) in val.gt.images.iter().zip(&val.images) {
-        let seg = segment(&model, img, &Params::default());
+        let seg = segment(&model, img, &info.aggregate_params());
         all.extend(results(&seg.instances, im.id, &im.file_name));
     }
     evaluate(&val.gt, &all, 200)

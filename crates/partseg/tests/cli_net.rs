@@ -91,6 +91,11 @@ fn train_segment_resume_and_clear_errors() {
         serde_json::from_str(&std::fs::read_to_string(model.join("model.json")).unwrap()).unwrap();
     assert_eq!(info["step"], 3);
     assert_eq!(info["format"], "partseg-model");
+    assert_eq!(
+        info["class_parts"],
+        serde_json::json!([2]),
+        "an L-connector has two parts"
+    );
     // Resume continues the step count.
     ok(&[
         &train[..],
@@ -120,10 +125,21 @@ fn train_segment_resume_and_clear_errors() {
         serde_json::from_str(&std::fs::read_to_string(out.join("results.json")).unwrap()).unwrap();
     assert!(res.iter().all(|r| r["file_name"] == "000000.png"));
 
+    let out2 = tmp.path().join("seg2");
+    let e = fails(&[
+        "segment",
+        "--model",
+        s(&model),
+        s(&img),
+        "--eps",
+        "0",
+        "--out",
+        s(&out2),
+    ]);
+    assert!(e.contains("--eps"), "{e}");
     // A corrupt image: an error naming it, nothing written.
     let bad = tmp.path().join("bad.png");
     std::fs::write(&bad, b"not a png at all").unwrap();
-    let out2 = tmp.path().join("seg2");
     let e = fails(&["segment", "--model", s(&model), s(&bad), "--out", s(&out2)]);
     assert!(e.contains("bad.png"), "{e}");
     assert!(!out2.exists());
@@ -149,6 +165,11 @@ fn train_segment_resume_and_clear_errors() {
     let e = fails(&["segment", "--model", s(&fake), s(&img), "--out", s(&out2)]);
     assert!(e.contains("version 99"), "{e}");
     info["version"] = version;
+    info["class_parts"] = serde_json::json!([2, 3]);
+    std::fs::write(fake.join("model.json"), info.to_string()).unwrap();
+    let e = fails(&["segment", "--model", s(&fake), s(&img), "--out", s(&out2)]);
+    assert!(e.contains("class_parts has 2 entries for 1 classes"), "{e}");
+    info["class_parts"] = serde_json::json!([2]);
     std::fs::write(fake.join("model.json"), info.to_string()).unwrap();
     std::fs::write(fake.join("weights.safetensors"), b"garbage").unwrap();
     let e = fails(&["segment", "--model", s(&fake), s(&img), "--out", s(&out2)]);

@@ -12,7 +12,7 @@ use partseg_core::bench::print_table;
 use partseg_core::coco::save_results;
 use partseg_core::draw;
 use partseg_core::fsio::{load_gray, write_png};
-use partseg_net::checkpoint;
+use partseg_net::checkpoint::{self, ModelInfo};
 use partseg_net::infer::{results, segment, Segmented, Timings};
 use std::path::{Path, PathBuf};
 
@@ -27,17 +27,17 @@ pub struct Args {
     /// Output folder.
     #[arg(long)]
     pub out: PathBuf,
-    /// Keep parts scoring at least this (default: the model's, 0.3).
+    /// Keep parts scoring at least this (default: the model's `roi.score_thresh`).
     #[arg(long)]
     pub score: Option<f64>,
-    /// ε of the part aggregation, pixels (default: partseg_core::aggregate's).
+    /// ε of the part aggregation, pixels (default: the model's `roi.aggregate_eps`).
     #[arg(long)]
     pub eps: Option<f64>,
 }
 
-/// The aggregation parameters, with ε overridden when given.
-pub fn params(eps: Option<f64>) -> Result<Params> {
-    let mut p = Params::default();
+/// The model's aggregation parameters, with ε overridden when given.
+pub fn params(info: &ModelInfo, eps: Option<f64>) -> Result<Params> {
+    let mut p = info.aggregate_params();
     if let Some(eps) = eps {
         if !(eps.is_finite() && eps > 0.0) {
             bail!("--eps must be a positive number of pixels, not {eps}");
@@ -48,8 +48,8 @@ pub fn params(eps: Option<f64>) -> Result<Params> {
 }
 
 pub fn run(args: Args) -> Result<()> {
-    let params = params(args.eps)?;
     let mut model = checkpoint::load(&args.model, &partseg_net::device())?;
+    let params = params(&model.info, args.eps)?;
     if let Some(t) = args.score {
         if !(0.0..=1.0).contains(&t) {
             bail!("--score must lie in [0, 1], not {t}");
