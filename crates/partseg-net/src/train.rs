@@ -1,6 +1,7 @@
 //! The training loop: Adam with warm-up and step decay, per-tensor
 //! gradient-norm clipping, batches from a producer thread
-//! ([`crate::data::batches`]), validation AP every `val_every` steps,
+//! ([`crate::data::batches`]) whose images run side by side
+//! ([`batch_gradients`]), validation AP every `val_every` steps,
 //! checkpoints (weights + optimizer state) that `resume` continues from.
 //!
 //! Learning rate: the paper trains detectron2 with Adam at 5e-3 and weight
