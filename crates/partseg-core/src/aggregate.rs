@@ -120,7 +120,7 @@ pub fn bidirectional(parts: &[PartPred], p: &Params) -> Vec<Instance> {
     let caps: Vec<usize> = parts.iter().map(|q| part_cap(q, &p.class_parts)).collect();
     instances(
         parts,
-        &bidirectional_groups(parts, p),
+        &capped_groups(parts, p, &caps),
         &caps,
         p.close_radius,
     )
@@ -129,6 +129,12 @@ pub fn bidirectional(parts: &[PartPred], p: &Params) -> Vec<Instance> {
 /// The part groups of [`bidirectional`] (every part in exactly one group, each
 /// ascending), before the single-part rule and the instance masks.
 pub fn bidirectional_groups(parts: &[PartPred], p: &Params) -> Vec<Vec<usize>> {
+    let caps: Vec<usize> = parts.iter().map(|q| part_cap(q, &p.class_parts)).collect();
+    capped_groups(parts, p, &caps)
+}
+
+/// [`bidirectional_groups`] with each part's cap ([`part_cap`]) given.
+fn capped_groups(parts: &[PartPred], p: &Params, caps: &[usize]) -> Vec<Vec<usize>> {
     let phi: Vec<(f64, f64)> = parts.iter().map(PartPred::centre).collect();
     // Every part's v's in one flat array: the back checks read them for
     // random neighbours, so locality matters at 100k parts.
@@ -167,7 +173,7 @@ pub fn bidirectional_groups(parts: &[PartPred], p: &Params) -> Vec<Vec<usize>> {
     // parts than it can have joins two objects: refuse it.
     links.sort_unstable_by(|a, b| a.0.total_cmp(&b.0));
     let mut groups = UnionFind::new(parts.len());
-    groups.cap = parts.iter().map(|q| part_cap(q, &p.class_parts)).collect();
+    groups.cap = caps.to_vec();
     for (_, i, j) in links {
         groups.union_capped(i, j);
     }

@@ -32,8 +32,8 @@ pub struct ModelInfo {
     /// Class `i` of the network is `classes[i]`.
     pub classes: Vec<Category>,
     /// The most parts of one object of class `i`, from the training set:
-    /// aggregation caps an object's size by it. Empty in models saved
-    /// before it was recorded (aggregation then caps by the predicted v's).
+    /// aggregation caps an object's size by it. Empty when a model.json
+    /// omits it (aggregation then caps by the predicted v's).
     #[serde(default)]
     pub class_parts: Vec<usize>,
     /// Training steps done.
