@@ -49,6 +49,15 @@ pub struct RoiConfig {
     pub positive_fraction: f64,
     /// RoIAlign output side for the box/class/correlation head.
     pub box_pool: usize,
+    /// A box of side √(wh) is pooled from FPN level
+    /// ⌊log2(√(wh) / pool_canonical)⌋ (clamped), so a box spans at least
+    /// `pool_canonical` / stride feature cells. 56 is detectron2's rule
+    /// (224 px at stride 16): a box spans 14–28 cells, and the parts here
+    /// (20–110 px) are pooled at stride 4. Models of format 4 and earlier
+    /// lack the field and used the anchors' level (`8√2`): a 72-px valve
+    /// came from stride 16, 4.5 cells across its thin ring.
+    #[serde(default = "legacy_pool_canonical")]
+    pub pool_canonical: f64,
     /// RoIAlign output side for the mask head (the mask is twice this).
     pub mask_pool: usize,
     pub sampling: usize,
@@ -96,6 +105,13 @@ pub struct RoiConfig {
     pub max_detections: usize,
 }
 
+/// [`RoiConfig::pool_canonical`] of models saved before the field: the
+/// level whose anchor size (16 px at stride 4, doubling) is nearest the
+/// box's in log scale.
+fn legacy_pool_canonical() -> f64 {
+    8.0 * std::f64::consts::SQRT_2
+}
+
 /// detectron2's rotated box-regression weights for the RoI head; the RPN
 /// uses all ones.
 pub const ROI_BOX_WEIGHTS: [f64; 5] = [10.0, 10.0, 5.0, 5.0, 1.0];
@@ -131,6 +147,7 @@ impl NetConfig {
                 batch_per_image: 64,
                 positive_fraction: 0.5,
                 box_pool: 7,
+                pool_canonical: 56.0,
                 mask_pool: 14,
                 sampling: 2,
                 fc_dim: 256,

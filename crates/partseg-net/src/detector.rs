@@ -16,7 +16,6 @@
 //! ([`crate::siblings`]), BCE on its cells and smooth L1 on the sub-cell
 //! offsets of the cells that hold a sibling.
 
-use crate::anchors::AnchorSpec;
 use crate::config::{NetConfig, ROI_BOX_WEIGHTS, RPN_BOX_WEIGHTS};
 use crate::frame;
 use crate::losses::{bce_with_logits, cross_entropy, smooth_l1};
@@ -146,12 +145,12 @@ pub fn nearest_form(src: &RBox, dst: &RBox) -> RBox {
     }
 }
 
-/// The FPN level (0-based) whose anchor size suits a box of this size.
-fn level_of(b: &RBox, spec: &AnchorSpec) -> usize {
-    let l = ((b.w * b.h).sqrt().max(1e-6) / spec.sizes[0])
-        .log2()
-        .round();
-    l.clamp(0.0, (spec.sizes.len() - 1) as f64) as usize
+/// The FPN level (0-based) a box is pooled from: level
+/// ⌊log2(√(wh) / canonical)⌋, clamped to the levels there are
+/// ([`RoiConfig::pool_canonical`]).
+fn level_of(b: &RBox, canonical: f64, levels: usize) -> usize {
+    let l = ((b.w * b.h).sqrt().max(1e-6) / canonical).log2().floor();
+    l.clamp(0.0, (levels - 1) as f64) as usize
 }
 
 /// RoIAlign of `boxes` from one image's FPN maps (`[1, F, H, W]` each), each
@@ -159,7 +158,7 @@ fn level_of(b: &RBox, spec: &AnchorSpec) -> usize {
 fn pool(
     feats: &[Tensor<4>],
     strides: &[f64],
-    spec: &AnchorSpec,
+    canonical: f64,
     boxes: &[RBox],
     op: RoiAlignRotated,
 ) -> Tensor<4> {
@@ -169,7 +168,7 @@ fn pool(
     let mut parts = Vec::new();
     for (l, feat) in feats.iter().enumerate() {
         let idx: Vec<usize> = (0..boxes.len())
-            .filter(|&i| level_of(&boxes[i], spec) == l)
+            .filter(|&i| level_of(&boxes[i], canonical, feats.len()) == l)
             .collect();
         if idx.is_empty() {
             continue;
@@ -195,7 +194,7 @@ fn pool(
 fn pool_cpu(
     maps: &[CpuMap],
     strides: &[f64],
-    spec: &AnchorSpec,
+    canonical: f64,
     boxes: &[RBox],
     op: RoiAlignRotated,
     device: &Device,
@@ -205,7 +204,7 @@ fn pool_cpu(
     let mut out = vec![0.0f32; boxes.len() * per_roi];
     for (l, map) in maps.iter().enumerate() {
         let idx: Vec<usize> = (0..boxes.len())
-            .filter(|&i| level_of(&boxes[i], spec) == l)
+            .filter(|&i| level_of(&boxes[i], canonical, maps.len()) == l)
             .collect();
         let arr: Vec<[f64; 5]> = idx.iter().map(|&i| boxes[i].to_array()).collect();
         let pooled = op.pool_cpu(map, &arr, strides[l]);
@@ -378,14 +377,20 @@ pub fn train_loss(
         );
         let t = roi_targets(cfg, &props, &im.parts, rng);
         let fb: Vec<Tensor<4>> = feats.iter().map(|f| f.clone().narrow(0, b, 1)).collect();
-        box_pooled.push(pool(&fb, &strides, &cfg.anchors, &t.boxes, box_op));
+        box_pooled.push(pool(
+            &fb,
+            &strides,
+            cfg.roi.pool_canonical,
+            &t.boxes,
+            box_op,
+        ));
         let ctx: Vec<RBox> = t
             .positives
             .iter()
             .map(|&(r, _)| context_box(cfg, &t.boxes[r]))
             .collect();
         if !ctx.is_empty() {
-            ctx_pooled.push(pool(&fb, &strides, &cfg.anchors, &ctx, box_op));
+            ctx_pooled.push(pool(&fb, &strides, cfg.roi.pool_canonical, &ctx, box_op));
         }
         let mask_rows = &t.positives[..t.positives.len().min(cfg.roi.mask_rois_per_image)];
         let mboxes: Vec<RBox> = mask_rows.iter().map(|&(r, _)| t.boxes[r]).collect();
@@ -394,7 +399,13 @@ pub fn train_loss(
             mask_classes.push(im.parts[g].class);
         }
         if !mboxes.is_empty() {
-            mask_pooled.push(pool(&fb, &strides, &cfg.anchors, &mboxes, mask_op));
+            mask_pooled.push(pool(
+                &fb,
+                &strides,
+                cfg.roi.pool_canonical,
+                &mboxes,
+                mask_op,
+            ));
         }
         targets.push(t);
     }
@@ -632,7 +643,8 @@ pub fn detect(
         size: cfg.roi.box_pool,
         sampling: cfg.roi.sampling,
     };
-    let pool = |boxes: &[RBox], op| pool_cpu(&maps, &strides, &cfg.anchors, boxes, op, &device);
+    let pool =
+        |boxes: &[RBox], op| pool_cpu(&maps, &strides, cfg.roi.pool_canonical, boxes, op, &device);
     let out = net.box_head.forward(pool(&props, box_op));
     let nc = cfg.num_classes;
     let scores = floats(softmax(out.class_logits, 1));
@@ -753,6 +765,38 @@ mod tests {
         let classes = [0, 1, 1, 0, 1];
         let one = floats(sigmoid(net.mask_head.forward(pooled.clone(), &classes)));
         assert_eq!(mask_probs(&net, pooled, &classes), one);
+    }
+
+    #[test]
+    fn boxes_are_pooled_from_the_finest_level_they_span_enough_cells_of() {
+        let sq = |s: f64| RBox::new(0.0, 0.0, s, s, 20.0);
+        let lv = |s: f64| level_of(&sq(s), 56.0, 3);
+        assert_eq!((lv(20.0), lv(72.0), lv(111.0)), (0, 0, 0));
+        assert_eq!((lv(112.0), lv(223.0)), (1, 1));
+        assert_eq!((lv(224.0), lv(2000.0)), (2, 2), "clamped to the last level");
+        let thin = RBox::new(0.0, 0.0, 200.0, 16.0, 0.0);
+        assert_eq!(level_of(&thin, 56.0, 3), 0, "√(wh) = 57, not the long side");
+    }
+
+    #[test]
+    fn models_without_pool_canonical_keep_the_anchor_level_rule() {
+        let mut json = serde_json::to_value(NetConfig::preset("default", 1, 2).unwrap()).unwrap();
+        json["roi"]
+            .as_object_mut()
+            .unwrap()
+            .remove("pool_canonical");
+        let old: NetConfig = serde_json::from_value(json).unwrap();
+        for s in (4..400).map(|s| s as f64 + 0.3) {
+            // The rule of format 4: the level whose anchor size (16, 32,
+            // 64) is nearest in log scale.
+            let anchor_rule = ((s / 16.0).log2().round()).clamp(0.0, 2.0) as usize;
+            let b = RBox::new(0.0, 0.0, s, s, 0.0);
+            assert_eq!(
+                level_of(&b, old.roi.pool_canonical, 3),
+                anchor_rule,
+                "side {s}"
+            );
+        }
     }
 
     #[test]
