@@ -176,3 +176,30 @@ fn train_segment_resume_and_clear_errors() {
     assert!(e.contains("weights.safetensors"), "{e}");
     assert!(!out2.exists());
 }
+
+/// The README's main job with the model the repository ships: it must load
+/// (its format is this build's) and segment a fresh scene well above
+/// chance. At commit time the seed-42 scene scored AP50 0.49; the floor
+/// catches a broken model file or an inference change that ruins it.
+#[test]
+fn the_shipped_model_runs_the_demo_and_finds_the_objects() {
+    let tmp = tempfile::tempdir().unwrap();
+    let model = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/default");
+    let out = ok(&[
+        "demo",
+        "--model",
+        s(&model),
+        "--seed",
+        "42",
+        "--out",
+        s(tmp.path()),
+    ]);
+    let ap50: f64 = out
+        .lines()
+        .find_map(|l| l.strip_prefix("AP50 "))
+        .and_then(|r| r.split_whitespace().next())
+        .and_then(|v| v.parse().ok())
+        .unwrap_or_else(|| panic!("no AP50 line in: {out}"));
+    assert!(ap50 >= 0.3, "AP50 {ap50} on the seed-42 scene");
+    assert!(tmp.path().join("scene.overlay.png").is_file());
+}
