@@ -99,7 +99,9 @@ pub struct RoiConfig {
     /// six-object validation set at 6661 steps AP50 was 0.179 at 15, 0.221
     /// at 20, 0.230 at 30, 0.231 at 40, 0.222 at 50, and 30 raised AP50 on
     /// every one-object test set (tri-sleeve 0.591 → 0.597, wrench 0.090
-    /// → 0.111, t-screw 0.194 → 0.221).
+    /// → 0.111, t-screw 0.194 → 0.221). Rechecked on the model pooled by
+    /// `pool_canonical` 56 (6333 steps): 0.311 at 20, 0.329 at 30, 0.325
+    /// at 40.
     pub aggregate_eps: f64,
     pub nms: f64,
     pub max_detections: usize,
