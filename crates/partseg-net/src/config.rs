@@ -53,7 +53,7 @@ pub struct RoiConfig {
     /// ⌊log2(√(wh) / pool_canonical)⌋ (clamped), so a box spans at least
     /// `pool_canonical` / stride feature cells. 56 is detectron2's rule
     /// (224 px at stride 16): a box spans 14–28 cells, and the parts here
-    /// (20–110 px) are pooled at stride 4. Models of format 4 and earlier
+    /// (√(wh) 20–76 px) are pooled at stride 4. Models of format 4 and earlier
     /// lack the field and used the anchors' level (`8√2`): a 72-px valve
     /// came from stride 16, 4.5 cells across its thin ring.
     #[serde(default = "legacy_pool_canonical")]
