@@ -50,10 +50,11 @@ pub struct RoiConfig {
     /// RoIAlign output side for the box/class/correlation head.
     pub box_pool: usize,
     /// A box of side √(wh) is pooled from FPN level
-    /// ⌊log2(√(wh) / pool_canonical)⌋ (clamped), so a box spans at least
-    /// `pool_canonical` / stride feature cells. 56 is detectron2's rule
-    /// (224 px at stride 16): a box spans 14–28 cells, and the parts here
-    /// (√(wh) 20–76 px) are pooled at stride 4. Models of format 4 and earlier
+    /// ⌊log2(√(wh) / pool_canonical)⌋ (clamped): the finest level where it
+    /// spans at most 2 · `pool_canonical` / 4 feature cells. 56 is
+    /// detectron2's rule (224 px at stride 16): boxes of 112 px and more
+    /// span 14–28 cells, smaller ones come from stride 4, and so do all the
+    /// catalog's parts (√(wh) 20–76 px). Models of format 4 and earlier
     /// lack the field and used the anchors' level (`8√2`): a 72-px valve
     /// came from stride 16, 4.5 cells across its thin ring.
     #[serde(default = "legacy_pool_canonical")]
