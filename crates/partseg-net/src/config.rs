@@ -51,7 +51,7 @@ pub struct RoiConfig {
     pub box_pool: usize,
     /// A box of side √(wh) is pooled from FPN level
     /// ⌊log2(√(wh) / pool_canonical)⌋ (clamped): the finest level where it
-    /// spans at most 2 · `pool_canonical` / 4 feature cells. 56 is
+    /// spans fewer than 2 · `pool_canonical` / 4 feature cells. 56 is
     /// detectron2's rule (224 px at stride 16): boxes of 112 px and more
     /// span 14–28 cells, smaller ones come from stride 4, and so do all the
     /// catalog's parts (√(wh) 20–76 px). Models of format 4 and earlier
