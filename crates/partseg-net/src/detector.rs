@@ -153,6 +153,16 @@ fn level_of(b: &RBox, canonical: f64, levels: usize) -> usize {
     l.clamp(0.0, (levels - 1) as f64) as usize
 }
 
+/// The indices of `boxes` at each of `levels` levels ([`level_of`]), each
+/// ascending.
+fn by_level(boxes: &[RBox], canonical: f64, levels: usize) -> Vec<Vec<usize>> {
+    let mut out = vec![Vec::new(); levels];
+    for (i, b) in boxes.iter().enumerate() {
+        out[level_of(b, canonical, levels)].push(i);
+    }
+    out
+}
+
 /// RoIAlign of `boxes` from one image's FPN maps (`[1, F, H, W]` each), each
 /// box from its level, in the order of `boxes`.
 fn pool(
@@ -166,10 +176,8 @@ fn pool(
     let f = feats[0].dims()[1];
     let mut order = Vec::with_capacity(boxes.len());
     let mut parts = Vec::new();
-    for (l, feat) in feats.iter().enumerate() {
-        let idx: Vec<usize> = (0..boxes.len())
-            .filter(|&i| level_of(&boxes[i], canonical, feats.len()) == l)
-            .collect();
+    let levels = by_level(boxes, canonical, feats.len());
+    for (l, (feat, idx)) in feats.iter().zip(levels).enumerate() {
         if idx.is_empty() {
             continue;
         }
@@ -202,10 +210,8 @@ fn pool_cpu(
     let (c, p) = (maps[0].channels(), op.size);
     let per_roi = c * p * p;
     let mut out = vec![0.0f32; boxes.len() * per_roi];
-    for (l, map) in maps.iter().enumerate() {
-        let idx: Vec<usize> = (0..boxes.len())
-            .filter(|&i| level_of(&boxes[i], canonical, maps.len()) == l)
-            .collect();
+    let levels = by_level(boxes, canonical, maps.len());
+    for (l, (map, idx)) in maps.iter().zip(levels).enumerate() {
         let arr: Vec<[f64; 5]> = idx.iter().map(|&i| boxes[i].to_array()).collect();
         let pooled = op.pool_cpu(map, &arr, strides[l]);
         for (k, &i) in idx.iter().enumerate() {

@@ -36,7 +36,7 @@ pub struct Args {
 }
 
 /// The model's aggregation parameters, with ε overridden when given.
-pub fn params(info: &ModelInfo, eps: Option<f64>) -> Result<Params> {
+fn params(info: &ModelInfo, eps: Option<f64>) -> Result<Params> {
     let mut p = info.aggregate_params();
     if let Some(eps) = eps {
         if !(eps.is_finite() && eps > 0.0) {
