@@ -27,17 +27,28 @@
 //! true links; on 40-object synth scenes ε = 20 px held AP50 ≥ 0.92 up to
 //! σ = 4 px.
 //!
-//! A part that links to nothing is dropped — an isolated false positive —
-//! unless it can have no sibling (its class has one part or, for a class of
-//! unknown count, it predicts no valid v), in which case it is an instance by
-//! itself.
-//!
 //! # The instance
-//! mask = union of its parts' masks, closed (dilate then erode, radius
-//! `close_radius`) to fill the seams between parts; score = mean of its parts'
-//! scores (a missing part does not make a confident object less so, and a
-//! lone weak part cannot be lifted by a strong sibling); class = the class
-//! with the largest summed part score.
+//! Every group is an instance, a part that links to nothing too. mask =
+//! union of its parts' masks, closed (dilate then erode, radius
+//! `close_radius`) to fill the seams between parts; class = the class with
+//! the largest summed part score; score = mean of its parts' scores (a lone
+//! weak part cannot be lifted by a strong sibling) × its completeness, the
+//! share it has of the part count of its class (the largest cap, as above,
+//! of its parts of that class; for the baseline, their predicted
+//! `|{v}| + 1`).
+//!
+//! Completeness ranks fragments below whole objects instead of dropping
+//! them: a part whose links failed, or whose siblings are hidden, often
+//! still covers half of its object, and a lone false positive ranks last,
+//! where COCO AP barely charges for it. Measured with the shipped model on
+//! the per-object test sets (40–80 objects a scene), against dropping
+//! unpaired parts and the plain mean: AP50 t-screw 0.287 → 0.321,
+//! l-connector 0.396 → 0.510, tri-sleeve 0.629 → 0.662, wrench 0.055 →
+//! 0.075, handle 0.192 → 0.198, none lower, and mIoU up 0.05–0.14 on every
+//! multi-part object; keeping lone parts at a fixed ×0.25 gave about the
+//! same AP50 and a lower AP75 (tri-sleeve 0.364 vs 0.395). The paper's rule
+//! drops a part that pairs with nothing unless its object has one part
+//! (`drop_unpaired`).
 //!
 //! # Baseline ([`hungarian`], paper IV-C)
 //! Without offsets: pair cost `W_ij = ‖φ̂_i − φ̂_j‖ − λ · IoU(M_i ⊕ r, M_j ⊕ r)`
@@ -46,7 +57,7 @@
 //! one min-cost assignment of each part to a partner ([`crate::hungarian`],
 //! O(n³)), with an extra "no partner" column per part at cost `max_dist`;
 //! pairs farther than `max_dist` are never linked. Assigned pairs are links;
-//! instances, single-part rule and instance masks are as above.
+//! instances are made as above.
 
 use crate::mask::Mask;
 use std::collections::{BTreeMap, HashMap};
@@ -94,6 +105,9 @@ pub struct Params {
     pub close_radius: u32,
     /// Category id → the most parts an object of it has (module docs).
     pub class_parts: BTreeMap<u64, usize>,
+    /// The paper's rule: a part linked to nothing is dropped unless its
+    /// object can have one part (module docs).
+    pub drop_unpaired: bool,
 }
 
 impl Default for Params {
@@ -102,6 +116,7 @@ impl Default for Params {
             eps: 20.0,
             close_radius: 1,
             class_parts: BTreeMap::new(),
+            drop_unpaired: false,
         }
     }
 }
@@ -123,11 +138,12 @@ pub fn bidirectional(parts: &[PartPred], p: &Params) -> Vec<Instance> {
         &capped_groups(parts, p, &caps),
         &caps,
         p.close_radius,
+        p.drop_unpaired,
     )
 }
 
 /// The part groups of [`bidirectional`] (every part in exactly one group, each
-/// ascending), before the single-part rule and the instance masks.
+/// ascending), before the instance masks and scores.
 pub fn bidirectional_groups(parts: &[PartPred], p: &Params) -> Vec<Vec<usize>> {
     let caps: Vec<usize> = parts.iter().map(|q| part_cap(q, &p.class_parts)).collect();
     capped_groups(parts, p, &caps)
@@ -190,6 +206,8 @@ pub struct HungarianParams {
     /// Dilation radius before measuring overlap.
     pub touch_radius: u32,
     pub close_radius: u32,
+    /// As [`Params::drop_unpaired`].
+    pub drop_unpaired: bool,
 }
 
 impl Default for HungarianParams {
@@ -199,6 +217,7 @@ impl Default for HungarianParams {
             max_dist: 80.0,
             touch_radius: 2,
             close_radius: 1,
+            drop_unpaired: false,
         }
     }
 }
@@ -243,21 +262,39 @@ pub fn hungarian(parts: &[PartPred], p: &HungarianParams) -> Vec<Instance> {
         }
     }
     let caps: Vec<usize> = parts.iter().map(|q| q.v.len() + 1).collect();
-    instances(parts, &links.groups(), &caps, p.close_radius)
+    instances(
+        parts,
+        &links.groups(),
+        &caps,
+        p.close_radius,
+        p.drop_unpaired,
+    )
 }
 
-/// Instances from groups of part indices: single parts survive only when
-/// they can have no sibling (`caps[i]`, the most parts of i's object, is 1).
+/// Instances from groups of part indices, `caps[i]` being the most parts of
+/// i's object (module docs).
 fn instances(
     parts: &[PartPred],
     groups: &[Vec<usize>],
     caps: &[usize],
     close_radius: u32,
+    drop_unpaired: bool,
 ) -> Vec<Instance> {
     groups
         .iter()
-        .filter(|g| g.len() > 1 || caps[g[0]] == 1)
-        .map(|g| make_instance(parts, g.clone(), close_radius))
+        .filter(|g| !drop_unpaired || g.len() > 1 || caps[g[0]] == 1)
+        .map(|g| {
+            let mut inst = make_instance(parts, g.clone(), close_radius);
+            // The part count of the object the group is voted to be.
+            let cap = g
+                .iter()
+                .filter(|&&i| parts[i].class == inst.class)
+                .map(|&i| caps[i])
+                .max()
+                .unwrap_or(1);
+            inst.score *= (g.len() as f64 / cap as f64).min(1.0);
+            inst
+        })
         .collect()
 }
 

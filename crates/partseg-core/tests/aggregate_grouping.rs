@@ -1,7 +1,9 @@
 //! Part aggregation on decoupled ground truth: exact regrouping, the
-//! single-part rule, and the two-sided confirmation of links.
+//! two-sided confirmation of links, and the scores of incomplete objects.
 
-use partseg_core::aggregate::{bidirectional, hungarian, HungarianParams, Params, PartPred};
+use partseg_core::aggregate::{
+    bidirectional, bidirectional_groups, hungarian, HungarianParams, Instance, Params, PartPred,
+};
 use partseg_core::decouple::{decouple, Params as DecoupleParams};
 use partseg_core::mask::{Mask, Rect};
 use partseg_core::rle::json_to_mask;
@@ -69,8 +71,13 @@ fn closing_fills_the_seam_between_parts_without_growing_the_object() {
     assert!(inst[0].mask.iou(&objects[0].0) > 0.99);
 }
 
+/// The parts and score of each instance, in input order.
+fn summary(inst: &[Instance]) -> Vec<(Vec<usize>, f64)> {
+    inst.iter().map(|i| (i.parts.clone(), i.score)).collect()
+}
+
 #[test]
-fn unconfirmed_and_isolated_parts_are_dropped_single_parts_are_kept() {
+fn unpaired_parts_rank_by_completeness_or_drop_by_the_papers_rule() {
     let mut parts = oracle(&[(l_at(10, 10), 1), (bar_at(120, 30), 2)]);
     // A stray part that claims a sibling nobody confirms.
     let mut stray = parts[2].clone();
@@ -81,17 +88,33 @@ fn unconfirmed_and_isolated_parts_are_dropped_single_parts_are_kept() {
     // Break the L's confirmation from one end: part 1 no longer points back.
     let mut one_sided = parts.clone();
     one_sided[1].v = vec![(50.0, 50.0)];
-    let inst = bidirectional(&parts, &Params::default());
-    assert_eq!(inst.len(), 2, "the L and the bar; the stray is dropped");
-    assert!(inst.iter().any(|i| i.parts == [0, 1]));
-    assert!(inst.iter().any(|i| i.parts == [2]));
-    let inst = bidirectional(&one_sided, &Params::default());
+    // The L is whole, the bar is a one-part object, the stray claims two parts.
     assert_eq!(
-        inst.len(),
-        1,
-        "an unconfirmed link leaves both L parts unpaired"
+        summary(&bidirectional(&parts, &Params::default())),
+        [(vec![0, 1], 0.9), (vec![2], 0.9), (vec![3], 0.45)]
     );
-    assert_eq!(inst[0].parts, [2]);
+    // An unconfirmed link leaves both L parts unpaired: half an L each.
+    assert_eq!(
+        summary(&bidirectional(&one_sided, &Params::default())),
+        [
+            (vec![0], 0.45),
+            (vec![1], 0.45),
+            (vec![2], 0.9),
+            (vec![3], 0.45)
+        ]
+    );
+    let paper = Params {
+        drop_unpaired: true,
+        ..Params::default()
+    };
+    let kept = |inst: Vec<Instance>| inst.into_iter().map(|i| i.parts).collect::<Vec<_>>();
+    assert_eq!(kept(bidirectional(&parts, &paper)), [vec![0, 1], vec![2]]);
+    assert_eq!(kept(bidirectional(&one_sided, &paper)), [vec![2]]);
+    let hung = HungarianParams {
+        drop_unpaired: true,
+        ..HungarianParams::default()
+    };
+    assert!(hungarian(&parts, &hung).iter().all(|i| i.parts != [3]));
 }
 
 #[test]
@@ -103,14 +126,14 @@ fn noisy_offsets_within_epsilon_still_match() {
     }
     let inst = bidirectional(&parts, &Params::default());
     assert_eq!(inst.len(), 2);
-    let inst = bidirectional(
+    let groups = bidirectional_groups(
         &parts,
         &Params {
             eps: 1.0,
             ..Params::default()
         },
     );
-    assert!(inst.is_empty(), "ε below the error links nothing");
+    assert_eq!(groups.len(), 4, "ε below the error links nothing");
 }
 
 #[test]
@@ -196,23 +219,25 @@ fn class_part_counts_let_chains_form_and_keep_single_part_classes() {
         square(120, 2, vec![(30.0, 30.0)]),
     ];
     let inst = bidirectional(&parts, &Params::default());
-    let groups: Vec<&[usize]> = inst.iter().map(|i| i.parts.as_slice()).collect();
     assert_eq!(
-        groups,
-        [&[0, 1][..]],
-        "by predicted counts, an end part caps its object at 2 parts"
+        summary(&inst),
+        [(vec![0, 1], 0.6), (vec![2], 0.45), (vec![3], 0.45)],
+        "by predicted counts, an end part caps its object at 2 parts, \
+         while the middle part's count (3) makes the pair two thirds of one"
     );
     let known = Params {
         class_parts: [(1, 3), (2, 1)].into(),
         ..Params::default()
     };
     let inst = bidirectional(&parts, &known);
-    let groups: Vec<&[usize]> = inst.iter().map(|i| i.parts.as_slice()).collect();
-    assert_eq!(groups, [&[0, 1, 2][..], &[3][..]]);
-    // The class count still refuses a fourth part.
+    assert_eq!(summary(&inst), [(vec![0, 1, 2], 0.9), (vec![3], 0.9)]);
+    // The class count still refuses a third part; completeness follows it.
     let two = Params {
         class_parts: [(1, 2)].into(),
         ..Params::default()
     };
-    assert_eq!(bidirectional(&parts, &two).len(), 1);
+    assert_eq!(
+        summary(&bidirectional(&parts, &two)),
+        [(vec![0, 1], 0.9), (vec![2], 0.45), (vec![3], 0.45)]
+    );
 }

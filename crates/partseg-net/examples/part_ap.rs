@@ -8,6 +8,11 @@
 //! a ground-truth part (mask IoU ≥ 0.5): how far the predicted complete
 //! centre φ̂ + u and each sibling's φ + v land from the truth, in pixels,
 //! and how often within the aggregation's ε = 20 px.
+//!
+//! Last, the instance AP of oracle grouping: each matched part joins the
+//! ground-truth object it matches, masks united and closed as `aggregate`
+//! does, score the mean — what perfect aggregation would make of these
+//! parts, to compare with `partseg eval` on `segment`'s output.
 
 use partseg_core::coco::{Annotation, DatasetDir, Part, ResultEntry, Segmentation};
 use partseg_core::eval::evaluate;
@@ -17,6 +22,7 @@ use partseg_core::rle::{json_to_mask, mask_to_json};
 use partseg_net::checkpoint;
 use partseg_net::detector::{detect, normalise};
 use partseg_net::frame::paste;
+use std::collections::HashMap;
 
 fn main() -> anyhow::Result<()> {
     let args: Vec<String> = std::env::args().collect();
@@ -43,19 +49,20 @@ fn main() -> anyhow::Result<()> {
             });
         }
     }
-    let mut res = Vec::new();
+    let (mut res, mut oracle) = (Vec::new(), Vec::new());
     let (mut eu, mut ev, mut slots) = (Vec::new(), Vec::new(), [0usize; 3]);
     let mut vlen = Vec::new();
     for info in &ds.coco.images {
-        let parts: Vec<(Mask, &Part)> = ds
+        let parts: Vec<(Mask, &Part, &Annotation)> = ds
             .coco
             .annotations
             .iter()
             .filter(|a| a.image_id == info.id)
-            .flat_map(|a| a.parts.iter().flatten())
-            .filter(|p| p.has_mask)
-            .map(|p| Ok((json_to_mask(&p.segmentation)?, p)))
+            .flat_map(|a| a.parts.iter().flatten().map(move |p| (p, a)))
+            .filter(|(p, _)| p.has_mask)
+            .map(|(p, a)| Ok((json_to_mask(&p.segmentation)?, p, a)))
             .collect::<anyhow::Result<_>>()?;
+        let mut grouped: HashMap<u64, (Mask, Vec<f64>, u64)> = HashMap::new();
         let img = load_gray(&ds.image_path(info))?;
         let px: Vec<f32> = img.as_raw().iter().map(|&v| normalise(v)).collect();
         let (w, h) = (img.width(), img.height());
@@ -70,10 +77,15 @@ fn main() -> anyhow::Result<()> {
             );
             let best = parts
                 .iter()
-                .map(|(g, p)| (g.iou(&m), p))
+                .map(|(g, p, a)| (g.iou(&m), p, a))
                 .max_by(|a, b| a.0.total_cmp(&b.0));
-            if let (Some((iou, gt)), Some(c)) = (best, m.centroid()) {
+            if let (Some((iou, gt, obj)), Some(c)) = (best, m.centroid()) {
                 if iou >= 0.5 {
+                    let g = grouped
+                        .entry(obj.id)
+                        .or_insert_with(|| (Mask::empty(w, h), Vec::new(), obj.category_id));
+                    g.0 = g.0.or(&m);
+                    g.1.push(d.score);
                     let phi = [c.0 + d.u[0], c.1 + d.u[1]];
                     eu.push((phi[0] - gt.centre[0]).hypot(phi[1] - gt.centre[1]));
                     for v in &gt.v {
@@ -97,9 +109,30 @@ fn main() -> anyhow::Result<()> {
                 });
             }
         }
+        oracle.extend(grouped.into_values().map(|(m, s, c)| (info.id, m, s, c)));
     }
     let s = evaluate(&gt, &res, 300)?;
     print!("{}", s.table());
+    let oracle: Vec<ResultEntry> = oracle
+        .into_iter()
+        .map(|(image_id, m, scores, c)| ResultEntry {
+            image_id,
+            category_id: class_of(c),
+            segmentation: mask_to_json(&m.close(1)),
+            score: scores.iter().sum::<f64>() / scores.len() as f64,
+            file_name: None,
+        })
+        .collect();
+    let mut objects = ds.coco.clone();
+    if agnostic {
+        objects.categories = gt.categories.clone();
+        objects
+            .annotations
+            .iter_mut()
+            .for_each(|a| a.category_id = 1);
+    }
+    println!("oracle grouping of these parts:");
+    print!("{}", evaluate(&objects, &oracle, 300)?.table());
     let stat = |name: &str, e: &mut Vec<f64>| {
         e.sort_by(f64::total_cmp);
         if let Some(&med) = e.get(e.len() / 2) {

@@ -41,6 +41,10 @@ pub struct Args {
     /// Closing radius applied to every instance mask.
     #[arg(long, default_value_t = Params::default().close_radius)]
     pub close_radius: u32,
+    /// Drop parts paired with nothing (the paper's rule) instead of keeping
+    /// them as low-scoring instances.
+    #[arg(long)]
+    pub drop_unpaired: bool,
     /// COCO results file to write.
     #[arg(long)]
     pub out: PathBuf,
@@ -112,6 +116,7 @@ fn group(parts: &[partseg_core::aggregate::PartPred], args: &Args) -> Vec<Instan
             &Params {
                 eps: args.eps,
                 close_radius: args.close_radius,
+                drop_unpaired: args.drop_unpaired,
                 ..Params::default()
             },
         ),
@@ -119,6 +124,7 @@ fn group(parts: &[partseg_core::aggregate::PartPred], args: &Args) -> Vec<Instan
             parts,
             &HungarianParams {
                 close_radius: args.close_radius,
+                drop_unpaired: args.drop_unpaired,
                 ..HungarianParams::default()
             },
         ),

@@ -33,12 +33,17 @@ pub struct Args {
     /// ε of the part aggregation, pixels (default: the model's `roi.aggregate_eps`).
     #[arg(long)]
     pub eps: Option<f64>,
+    /// Drop parts paired with nothing (the paper's rule) instead of keeping
+    /// them as low-scoring instances.
+    #[arg(long)]
+    pub drop_unpaired: bool,
 }
 
-/// The model's aggregation parameters, with ε overridden when given.
-fn params(info: &ModelInfo, eps: Option<f64>) -> Result<Params> {
+/// The model's aggregation parameters, with the flags' overrides.
+fn params(info: &ModelInfo, args: &Args) -> Result<Params> {
     let mut p = info.aggregate_params();
-    if let Some(eps) = eps {
+    p.drop_unpaired = args.drop_unpaired;
+    if let Some(eps) = args.eps {
         if !(eps.is_finite() && eps > 0.0) {
             bail!("--eps must be a positive number of pixels, not {eps}");
         }
@@ -49,7 +54,7 @@ fn params(info: &ModelInfo, eps: Option<f64>) -> Result<Params> {
 
 pub fn run(args: Args) -> Result<()> {
     let mut model = checkpoint::load(&args.model, &partseg_net::device())?;
-    let params = params(&model.info, args.eps)?;
+    let params = params(&model.info, &args)?;
     if let Some(t) = args.score {
         if !(0.0..=1.0).contains(&t) {
             bail!("--score must lie in [0, 1], not {t}");
