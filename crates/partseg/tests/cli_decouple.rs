@@ -125,6 +125,28 @@ fn decouple_then_oracle_aggregation_scores_perfectly() {
     );
     let results = partseg_core::coco::load_results(&res).unwrap();
     assert_eq!(results.len(), 3);
+
+    // With parts left out at random an L may keep one part: kept as a
+    // half-scored instance, or dropped with --drop-unpaired.
+    let run = |extra: &[&str]| {
+        let mut args = vec!["aggregate", "--data", data.to_str().unwrap()];
+        args.extend([
+            "--drop",
+            "0.3",
+            "--seed",
+            "3",
+            "--out",
+            res.to_str().unwrap(),
+        ]);
+        args.extend(extra);
+        let o = partseg(&args);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        partseg_core::coco::load_results(&res).unwrap()
+    };
+    let kept = run(&[]);
+    let halves = kept.iter().filter(|r| (r.score - 0.5).abs() < 1e-9).count();
+    assert!(halves > 0, "no L kept just one part: {kept:?}");
+    assert_eq!(run(&["--drop-unpaired"]).len(), kept.len() - halves);
 }
 
 #[test]
