@@ -203,11 +203,15 @@ fn canonical(cx: f64, cy: f64, w: f64, h: f64, u: Pt) -> RBox {
 }
 
 /// A box made ready for many IoUs: corners in positive (shoelace)
-/// orientation, area, and axis-aligned bounds `[x0, y0, x1, y1]`.
+/// orientation, area, axis-aligned bounds `[x0, y0, x1, y1]`, and its
+/// centre, unit side directions and half sides (for [`Prepared::side_cover`]).
 struct Prepared {
     poly: [Pt; 4],
     area: f64,
     bounds: [f64; 4],
+    centre: Pt,
+    axes: [Pt; 2],
+    half: [f64; 2],
 }
 
 impl Prepared {
@@ -216,21 +220,49 @@ impl Prepared {
         if polygon_area(&poly) < 0.0 {
             poly.reverse();
         }
+        let (u, v) = b.axes();
         Prepared {
             poly,
             area: b.area().abs(),
             bounds: b.bounds(),
+            centre: (b.cx, b.cy),
+            axes: [u, v],
+            half: [b.w.abs() / 2.0, b.h.abs() / 2.0],
         }
     }
 
-    /// Whether the IoU exceeds `thresh`, clipping only when an upper bound
-    /// of the IoU (the bounds' intersection, at most the smaller area, over
-    /// the union that would give) exceeds it: NMS of dense proposals
-    /// compares many near but barely overlapping pairs.
+    /// Whether the IoU exceeds `thresh`, clipping only when upper bounds of
+    /// the IoU exceed it: first that of the axis-aligned bounds (the
+    /// intersection is at most theirs and at most the smaller area), then
+    /// that of each box's own frame ([`Prepared::side_cover`]), which is
+    /// far tighter for turned boxes. NMS of dense proposals compares many
+    /// near but barely overlapping pairs.
     fn iou_exceeds(&self, o: &Prepared, thresh: f64) -> bool {
         let bound = iou_bound(&self.bounds, self.area, &o.bounds, o.area);
-        // NaN areas fail this test and are never suppressed, as with iou().
-        bound > thresh && self.iou(o) > thresh
+        // NaN areas fail these tests and are never suppressed, as with iou().
+        // Each cover is at most its box's area: the union stays positive.
+        let turned = || {
+            let inter = self.side_cover(o).min(o.side_cover(self));
+            inter / (self.area + o.area - inter)
+        };
+        bound > thresh && turned() > thresh && self.iou(o) > thresh
+    }
+
+    /// An upper bound of the area common to this box and `o`: in this
+    /// box's frame the common part lies inside this box and inside `o`'s
+    /// extent along each of this box's sides, a rectangle.
+    fn side_cover(&self, o: &Prepared) -> f64 {
+        let d = (o.centre.0 - self.centre.0, o.centre.1 - self.centre.1);
+        let dot = |a: Pt, n: Pt| a.0 * n.0 + a.1 * n.1;
+        (0..2)
+            .map(|k| {
+                let n = self.axes[k];
+                let reach =
+                    o.half[0] * dot(o.axes[0], n).abs() + o.half[1] * dot(o.axes[1], n).abs();
+                let at = dot(d, n);
+                ((at + reach).min(self.half[k]) - (at - reach).max(-self.half[k])).max(0.0)
+            })
+            .product()
     }
 
     /// IoU, 0 for (near) zero or NaN areas; boxes whose bounds do not meet
@@ -321,7 +353,10 @@ pub fn iou(a: &RBox, b: &RBox) -> f64 {
 ///
 /// Corners and bounds are computed once per box, not once per pair; image
 /// coordinates are small enough for f64 that the centring [`iou`] does is not
-/// needed here.
+/// needed here. Kept boxes are bucketed by their bounds ([`BoundsGrid`]), so
+/// a box is compared only with kept boxes whose bounds meet its own: a dense
+/// scene's 4 000 proposals a level keep ~1 500, and comparing each with every
+/// kept one cost 40–60 ms.
 pub fn nms(boxes: &[RBox], scores: &[f64], thresh: f64) -> Vec<usize> {
     assert_eq!(boxes.len(), scores.len(), "nms: one score per box");
     let key = |i: usize| {
@@ -335,15 +370,104 @@ pub fn nms(boxes: &[RBox], scores: &[f64], thresh: f64) -> Vec<usize> {
     order.sort_by(|&i, &j| key(j).total_cmp(&key(i)));
     let prepared: Vec<Prepared> = boxes.iter().map(Prepared::new).collect();
     let mut keep: Vec<usize> = Vec::new();
+    // Boxes whose bounds do not meet have an IoU of 0, which suppresses only
+    // below a threshold of 0: then every pair is compared.
+    let mut grid = (thresh >= 0.0).then(|| BoundsGrid::new(&prepared));
     for i in order {
-        if !keep
-            .iter()
-            .any(|&k| prepared[k].iou_exceeds(&prepared[i], thresh))
-        {
+        let suppressed = match &grid {
+            Some(g) => g.any_near(&prepared[i].bounds, |k| {
+                prepared[k].iou_exceeds(&prepared[i], thresh)
+            }),
+            None => keep
+                .iter()
+                .any(|&k| prepared[k].iou_exceeds(&prepared[i], thresh)),
+        };
+        if !suppressed {
             keep.push(i);
+            if let Some(g) = &mut grid {
+                g.insert(i, &prepared[i].bounds);
+            }
         }
     }
     keep
+}
+
+/// Box indices bucketed on a uniform grid by their axis-aligned bounds:
+/// each box sits in every cell its bounds touch, so two boxes whose bounds
+/// meet (touching included) share a cell. The cell is at least the largest
+/// box extent (a box spans at most 2 × 2 cells) and large enough that there
+/// are about as many cells as boxes. Boxes with non-finite bounds meet no
+/// other box (their IoU bound is 0 or NaN) and are left out.
+struct BoundsGrid {
+    origin: [f64; 2],
+    cell: f64,
+    cols: usize,
+    rows: usize,
+    cells: Vec<Vec<usize>>,
+}
+
+impl BoundsGrid {
+    fn new(boxes: &[Prepared]) -> BoundsGrid {
+        let finite: Vec<&[f64; 4]> = boxes
+            .iter()
+            .map(|p| &p.bounds)
+            .filter(|b| b.iter().all(|v| v.is_finite()))
+            .collect();
+        let (mut lo, mut hi, mut extent) = ([f64::MAX; 2], [f64::MIN; 2], 0.0f64);
+        for b in &finite {
+            lo = [lo[0].min(b[0]), lo[1].min(b[1])];
+            hi = [hi[0].max(b[2]), hi[1].max(b[3])];
+            extent = extent.max(b[2] - b[0]).max(b[3] - b[1]);
+        }
+        if finite.is_empty() {
+            (lo, hi) = ([0.0; 2], [0.0; 2]);
+        }
+        let span = [(hi[0] - lo[0]).max(0.0), (hi[1] - lo[1]).max(0.0)];
+        let cell = extent
+            .max((span[0] * span[1] / finite.len().max(1) as f64).sqrt())
+            .max(span[0].max(span[1]) / 4096.0)
+            .max(1e-9);
+        let (cols, rows) = ((span[0] / cell) as usize + 1, (span[1] / cell) as usize + 1);
+        BoundsGrid {
+            origin: lo,
+            cell,
+            cols,
+            rows,
+            cells: vec![Vec::new(); cols * rows],
+        }
+    }
+
+    /// The cells `[c0, c1] × [r0, r1]` that bounds `b` touch, if finite.
+    fn span(&self, b: &[f64; 4]) -> Option<[usize; 4]> {
+        if !b.iter().all(|v| v.is_finite()) {
+            return None;
+        }
+        let at = |v: f64, o: f64, n: usize| (((v - o) / self.cell).max(0.0) as usize).min(n - 1);
+        Some([
+            at(b[0], self.origin[0], self.cols),
+            at(b[2], self.origin[0], self.cols),
+            at(b[1], self.origin[1], self.rows),
+            at(b[3], self.origin[1], self.rows),
+        ])
+    }
+
+    fn insert(&mut self, i: usize, b: &[f64; 4]) {
+        if let Some([c0, c1, r0, r1]) = self.span(b) {
+            for r in r0..=r1 {
+                for c in c0..=c1 {
+                    self.cells[r * self.cols + c].push(i);
+                }
+            }
+        }
+    }
+
+    /// Whether `hit` holds for a box sharing a cell with bounds `b`.
+    fn any_near(&self, b: &[f64; 4], mut hit: impl FnMut(usize) -> bool) -> bool {
+        let Some([c0, c1, r0, r1]) = self.span(b) else {
+            return false;
+        };
+        (r0..=r1).any(|r| (c0..=c1).any(|c| self.cells[r * self.cols + c].iter().any(|&k| hit(k))))
+    }
 }
 
 /// Solidity of a mask as DESIGN.md and the paper define it: the *minimum* over
@@ -499,20 +623,26 @@ mod tests {
     fn bounded_nms_equals_nms_by_every_iou() {
         use rand::{Rng, SeedableRng};
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
-        for _ in 0..20 {
-            let boxes: Vec<RBox> = (0..150)
+        // Dense (every box meets many) to sparse (a few grid cells apart),
+        // with boxes that touch edge to edge and boxes off to infinity.
+        for span in [100.0, 100.0, 400.0, 2000.0].repeat(5) {
+            let mut boxes: Vec<RBox> = (0..150)
                 .map(|_| {
                     RBox::new(
-                        rng.gen_range(0.0..100.0),
-                        rng.gen_range(0.0..100.0),
+                        rng.gen_range(0.0..span),
+                        rng.gen_range(0.0..span),
                         rng.gen_range(3.0..60.0),
                         rng.gen_range(3.0..20.0),
                         rng.gen_range(-90.0..90.0),
                     )
                 })
                 .collect();
+            boxes[7] = RBox::new(10.0, 10.0, 10.0, 10.0, 0.0);
+            boxes[8] = RBox::new(20.0, 10.0, 10.0, 10.0, 0.0);
+            boxes[9] = RBox::new(f64::INFINITY, 10.0, 10.0, 10.0, 0.0);
+            boxes[10] = RBox::new(f64::NAN, 10.0, 10.0, 10.0, 0.0);
             let scores: Vec<f64> = (0..150).map(|_| rng.gen()).collect();
-            for thresh in [0.1, 0.5, 0.7] {
+            for thresh in [-0.1, 0.0, 0.1, 0.5, 0.7] {
                 let mut order: Vec<usize> = (0..150).collect();
                 order.sort_by(|&i, &j| scores[j].total_cmp(&scores[i]));
                 let mut want: Vec<usize> = Vec::new();
@@ -524,6 +654,43 @@ mod tests {
                 assert_eq!(nms(&boxes, &scores, thresh), want, "thresh {thresh}");
             }
         }
+    }
+
+    #[test]
+    fn side_cover_bounds_the_intersection_and_is_exact_for_a_cross() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let mut random = || {
+            RBox::new(
+                rng.gen_range(0.0..60.0),
+                rng.gen_range(0.0..60.0),
+                rng.gen_range(1.0..60.0),
+                rng.gen_range(1.0..20.0),
+                rng.gen_range(-90.0..90.0),
+            )
+        };
+        for _ in 0..2000 {
+            let (a, b) = (random(), random());
+            let (pa, pb) = (Prepared::new(&a), Prepared::new(&b));
+            let exact = intersection_area(&a, &b);
+            for cover in [pa.side_cover(&pb), pb.side_cover(&pa)] {
+                assert!(cover >= exact - 1e-9, "{a:?} {b:?}: {cover} < {exact}");
+            }
+        }
+        // Two 100 × 10 bars crossing at right angles, turned by 45°, share
+        // 10 × 10; their axis-aligned bounds allow the whole bar.
+        let (a, b) = (
+            RBox::new(50.0, 50.0, 100.0, 10.0, 45.0),
+            RBox::new(50.0, 50.0, 100.0, 10.0, -45.0),
+        );
+        let (pa, pb) = (Prepared::new(&a), Prepared::new(&b));
+        assert!(close(pa.side_cover(&pb), 100.0, 1e-9));
+        assert!(close(pb.side_cover(&pa), 100.0, 1e-9));
+        assert!(close(
+            iou_bound(&pa.bounds, pa.area, &pb.bounds, pb.area),
+            1.0,
+            1e-9
+        ));
     }
 
     #[test]

@@ -35,8 +35,23 @@ pub struct RpnConfig {
     pub iou_low: f64,
     pub batch_per_image: usize,
     pub positive_fraction: f64,
+    /// Best anchors per level before NMS, and proposals kept after it, on
+    /// a training crop (`train_size²`).
     pub pre_nms_train: usize,
     pub post_nms_train: usize,
+    /// The same on a whole image at inference. A 640×480 scene of 40–80
+    /// objects has 120–400 visible parts and NMS at 0.7 leaves several
+    /// proposals on each, so the counts scale with the area: 4 000 / 1 500
+    /// are the training crop's 1 000 / 300 times the 4.7 × larger image.
+    /// Measured on the shipped model (6333 steps), val6 AP50 / AP75 /
+    /// mIoU and the mean AP50 over the six one-object test sets: 800 / 400
+    /// (the old setting) 0.376 / 0.164 / 0.425, 0.324; 2 000 / 1 000 0.432
+    /// / 0.183 / 0.504, 0.396; 2 000 / 1 500 0.441, 0.404; 4 000 / 1 500
+    /// 0.474 / 0.193 / 0.526, 0.406; 4 000 / 2 000 0.483, 0.400; 6 000 /
+    /// 3 000 0.488, 0.396 (the tri-sleeve loses AP75 to low-scored
+    /// duplicates from 1 500 on). Fewer candidates on the coarse levels
+    /// (4 000 / 2 000 / 1 000) lowered val6 to 0.428; RPN NMS at 0.6 or
+    /// 0.8 instead of 0.7 was worse too.
     pub pre_nms_test: usize,
     pub post_nms_test: usize,
     pub nms: f64,
@@ -104,7 +119,20 @@ pub struct RoiConfig {
     /// `pool_canonical` 56 (6333 steps): 0.311 at 20, 0.329 at 30, 0.325
     /// at 40.
     pub aggregate_eps: f64,
+    /// IoU above which a part detection suppresses a lower-scored one of
+    /// any class: one place holds one part, and per-class NMS kept
+    /// duplicates of another class. Measured on the shipped model (mean
+    /// AP50 / AP75 / mIoU over the six one-object test sets; val6 AP50 /
+    /// AP75; part detections in a 40-object scene): per class at 0.5
+    /// 0.406 / 0.178 / 0.497, 0.474 / 0.193, 215; per class at 0.4 0.404 /
+    /// 0.188 / 0.491, 0.473 / 0.195, 171; all classes at 0.5 0.410 / 0.193
+    /// / 0.490, 0.484 / 0.204, 198; all classes at 0.4 0.405 / 0.201 /
+    /// 0.480, 0.483 / 0.215, 151 — the default: the mask head's cost is
+    /// per detection.
     pub nms: f64,
+    /// Part detections kept per image, best first. 200 cut off the parts
+    /// of dense scenes (a wrench scene has ~250 visible parts); 500 with
+    /// the proposal counts above (see [`RpnConfig::pre_nms_test`]).
     pub max_detections: usize,
 }
 
@@ -141,8 +169,8 @@ impl NetConfig {
                 positive_fraction: 0.5,
                 pre_nms_train: 1000,
                 post_nms_train: 300,
-                pre_nms_test: 800,
-                post_nms_test: 400,
+                pre_nms_test: 4000,
+                post_nms_test: 1500,
                 nms: 0.7,
             },
             roi: RoiConfig {
@@ -164,8 +192,8 @@ impl NetConfig {
                 mask_thresh: 0.4,
                 score_thresh: 0.2,
                 aggregate_eps: 30.0,
-                nms: 0.5,
-                max_detections: 200,
+                nms: 0.4,
+                max_detections: 500,
             },
             num_classes,
             max_parts,

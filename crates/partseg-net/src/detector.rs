@@ -655,7 +655,8 @@ pub fn detect(
     let nc = cfg.num_classes;
     let scores = floats(softmax(out.class_logits, 1));
     let deltas = floats(out.deltas);
-    // Best foreground class per RoI, thresholded, refined, NMS per class.
+    // Best foreground class per RoI, thresholded, refined, then one NMS
+    // over all classes (see [`crate::config::RoiConfig::nms`]).
     let mut cands: Vec<(usize, usize, f64, RBox)> = Vec::new();
     for (r, prop) in props.iter().enumerate() {
         let row = &scores[r * (nc + 1)..(r + 1) * (nc + 1)];
@@ -673,14 +674,10 @@ pub fn detect(
             cands.push((r, c, s as f64, b));
         }
     }
-    let mut kept = Vec::new();
-    for c in 0..nc {
-        let idx: Vec<usize> = (0..cands.len()).filter(|&i| cands[i].1 == c).collect();
-        let boxes: Vec<RBox> = idx.iter().map(|&i| cands[i].3).collect();
-        let sc: Vec<f64> = idx.iter().map(|&i| cands[i].2).collect();
-        kept.extend(nms(&boxes, &sc, cfg.roi.nms).into_iter().map(|j| idx[j]));
-    }
-    kept.sort_by(|&a, &b| cands[b].2.total_cmp(&cands[a].2));
+    let boxes: Vec<RBox> = cands.iter().map(|c| c.3).collect();
+    let sc: Vec<f64> = cands.iter().map(|c| c.2).collect();
+    // Best first (nms' order).
+    let mut kept = nms(&boxes, &sc, cfg.roi.nms);
     kept.truncate(cfg.roi.max_detections);
     if kept.is_empty() {
         return Vec::new();
