@@ -204,8 +204,8 @@ fn canonical(cx: f64, cy: f64, w: f64, h: f64, u: Pt) -> RBox {
 
 /// A box made ready for many IoUs: corners in positive (shoelace)
 /// orientation, area, axis-aligned bounds `[x0, y0, x1, y1]`, and its
-/// centre, unit side directions and half sides (for [`Prepared::side_cover`]).
-struct Prepared {
+/// centre, unit side directions and half sides (for [`PreparedBox::side_cover`]).
+pub struct PreparedBox {
     poly: [Pt; 4],
     area: f64,
     bounds: [f64; 4],
@@ -214,14 +214,14 @@ struct Prepared {
     half: [f64; 2],
 }
 
-impl Prepared {
-    fn new(b: &RBox) -> Prepared {
+impl PreparedBox {
+    pub fn new(b: &RBox) -> PreparedBox {
         let mut poly = b.corners();
         if polygon_area(&poly) < 0.0 {
             poly.reverse();
         }
         let (u, v) = b.axes();
-        Prepared {
+        PreparedBox {
             poly,
             area: b.area().abs(),
             bounds: b.bounds(),
@@ -231,27 +231,32 @@ impl Prepared {
         }
     }
 
-    /// Whether the IoU exceeds `thresh`, clipping only when upper bounds of
-    /// the IoU exceed it: first that of the axis-aligned bounds (the
-    /// intersection is at most theirs and at most the smaller area), then
-    /// that of each box's own frame ([`Prepared::side_cover`]), which is
-    /// far tighter for turned boxes. NMS of dense proposals compares many
-    /// near but barely overlapping pairs.
-    fn iou_exceeds(&self, o: &Prepared, thresh: f64) -> bool {
-        let bound = iou_bound(&self.bounds, self.area, &o.bounds, o.area);
-        // NaN areas fail these tests and are never suppressed, as with iou().
+    /// An upper bound of the IoU with `o`, 0 when the boxes do not overlap
+    /// and NaN for NaN areas: the least of that of the axis-aligned bounds
+    /// ([`iou_bound`]) and that of each box's own frame
+    /// ([`PreparedBox::side_cover`]), far tighter for turned boxes. Dense
+    /// proposals and anchors make many near but barely overlapping pairs,
+    /// and this costs a small part of the polygon clipping.
+    pub fn iou_upper(&self, o: &PreparedBox) -> f64 {
+        let aabb = iou_bound(&self.bounds, self.area, &o.bounds, o.area);
+        if aabb.is_nan() || aabb <= 0.0 {
+            return aabb;
+        }
         // Each cover is at most its box's area: the union stays positive.
-        let turned = || {
-            let inter = self.side_cover(o).min(o.side_cover(self));
-            inter / (self.area + o.area - inter)
-        };
-        bound > thresh && turned() > thresh && self.iou(o) > thresh
+        let inter = self.side_cover(o).min(o.side_cover(self));
+        aabb.min(inter / (self.area + o.area - inter))
+    }
+
+    /// Whether the IoU exceeds `thresh`, clipping only when its upper bound
+    /// does. NaN areas fail the test and are never suppressed, as with iou().
+    fn iou_exceeds(&self, o: &PreparedBox, thresh: f64) -> bool {
+        self.iou_upper(o) > thresh && self.iou(o) > thresh
     }
 
     /// An upper bound of the area common to this box and `o`: in this
     /// box's frame the common part lies inside this box and inside `o`'s
     /// extent along each of this box's sides, a rectangle.
-    fn side_cover(&self, o: &Prepared) -> f64 {
+    fn side_cover(&self, o: &PreparedBox) -> f64 {
         let d = (o.centre.0 - self.centre.0, o.centre.1 - self.centre.1);
         let dot = |a: Pt, n: Pt| a.0 * n.0 + a.1 * n.1;
         (0..2)
@@ -267,7 +272,7 @@ impl Prepared {
 
     /// IoU, 0 for (near) zero or NaN areas; boxes whose bounds do not meet
     /// are rejected before any clipping.
-    fn iou(&self, o: &Prepared) -> f64 {
+    fn iou(&self, o: &PreparedBox) -> f64 {
         if !(self.area > MIN_AREA && o.area > MIN_AREA) {
             return 0.0;
         }
@@ -331,7 +336,7 @@ fn clip_area(a: &[Pt; 4], b: &[Pt; 4]) -> f64 {
 
 /// The exact area common to two rotated boxes (convex polygon clipping).
 pub fn intersection_area(a: &RBox, b: &RBox) -> f64 {
-    clip_area(&Prepared::new(a).poly, &Prepared::new(b).poly)
+    clip_area(&PreparedBox::new(a).poly, &PreparedBox::new(b).poly)
 }
 
 /// Intersection over union of two rotated boxes, in `[0, 1]`; 0 when either
@@ -342,7 +347,7 @@ pub fn iou(a: &RBox, b: &RBox) -> f64 {
     let (sx, sy) = ((a.cx + b.cx) / 2.0, (a.cy + b.cy) / 2.0);
     let a = RBox::new(a.cx - sx, a.cy - sy, a.w, a.h, a.angle);
     let b = RBox::new(b.cx - sx, b.cy - sy, b.w, b.h, b.angle);
-    Prepared::new(&a).iou(&Prepared::new(&b))
+    PreparedBox::new(&a).iou(&PreparedBox::new(&b))
 }
 
 /// Greedy rotated non-maximum suppression, as detectron2's `nms_rotated`:
@@ -368,24 +373,29 @@ pub fn nms(boxes: &[RBox], scores: &[f64], thresh: f64) -> Vec<usize> {
     };
     let mut order: Vec<usize> = (0..boxes.len()).collect();
     order.sort_by(|&i, &j| key(j).total_cmp(&key(i)));
-    let prepared: Vec<Prepared> = boxes.iter().map(Prepared::new).collect();
+    let prepared: Vec<PreparedBox> = boxes.iter().map(PreparedBox::new).collect();
     let mut keep: Vec<usize> = Vec::new();
     // Boxes whose bounds do not meet have an IoU of 0, which suppresses only
-    // below a threshold of 0: then every pair is compared.
-    let mut grid = (thresh >= 0.0).then(|| BoundsGrid::new(&prepared));
+    // below a threshold of 0: then every pair is compared. Cells as wide as
+    // the largest box: it spans at most 2 × 2.
+    let mut grid = (thresh >= 0.0).then(|| {
+        let extent = prepared
+            .iter()
+            .map(|p| &p.bounds)
+            .filter(|b| finite(b))
+            .fold(0.0f64, |e, b| e.max(b[2] - b[0]).max(b[3] - b[1]));
+        BoundsGrid::new(&prepared, extent)
+    });
     for i in order {
+        let p = &prepared[i];
         let suppressed = match &grid {
-            Some(g) => g.any_near(&prepared[i].bounds, |k| {
-                prepared[k].iou_exceeds(&prepared[i], thresh)
-            }),
-            None => keep
-                .iter()
-                .any(|&k| prepared[k].iou_exceeds(&prepared[i], thresh)),
+            Some(g) => g.near(p).any(|k| prepared[k].iou_exceeds(p, thresh)),
+            None => keep.iter().any(|&k| prepared[k].iou_exceeds(p, thresh)),
         };
         if !suppressed {
             keep.push(i);
             if let Some(g) = &mut grid {
-                g.insert(i, &prepared[i].bounds);
+                g.insert(i, p);
             }
         }
     }
@@ -394,11 +404,10 @@ pub fn nms(boxes: &[RBox], scores: &[f64], thresh: f64) -> Vec<usize> {
 
 /// Box indices bucketed on a uniform grid by their axis-aligned bounds:
 /// each box sits in every cell its bounds touch, so two boxes whose bounds
-/// meet (touching included) share a cell. The cell is at least the largest
-/// box extent (a box spans at most 2 × 2 cells) and large enough that there
-/// are about as many cells as boxes. Boxes with non-finite bounds meet no
-/// other box (their IoU bound is 0 or NaN) and are left out.
-struct BoundsGrid {
+/// meet (touching included) share a cell, and a query looks only at the
+/// boxes of the cells its own bounds touch. Boxes with non-finite bounds
+/// meet no other box (their IoU bound is 0 or NaN) and are left out.
+pub struct BoundsGrid {
     origin: [f64; 2],
     cell: f64,
     cols: usize,
@@ -407,24 +416,22 @@ struct BoundsGrid {
 }
 
 impl BoundsGrid {
-    fn new(boxes: &[Prepared]) -> BoundsGrid {
-        let finite: Vec<&[f64; 4]> = boxes
-            .iter()
-            .map(|p| &p.bounds)
-            .filter(|b| b.iter().all(|v| v.is_finite()))
-            .collect();
-        let (mut lo, mut hi, mut extent) = ([f64::MAX; 2], [f64::MIN; 2], 0.0f64);
-        for b in &finite {
+    /// An empty grid over the region the finite bounds of `region` span
+    /// (bounds beyond it meet nothing inserted from it), cells `cell` wide
+    /// or wider: at most about 4 per box of `region`, 4096 a side.
+    pub fn new(region: &[PreparedBox], cell: f64) -> BoundsGrid {
+        let (mut lo, mut hi, mut n) = ([f64::MAX; 2], [f64::MIN; 2], 0);
+        for b in region.iter().map(|p| &p.bounds).filter(|b| finite(b)) {
             lo = [lo[0].min(b[0]), lo[1].min(b[1])];
             hi = [hi[0].max(b[2]), hi[1].max(b[3])];
-            extent = extent.max(b[2] - b[0]).max(b[3] - b[1]);
+            n += 1;
         }
-        if finite.is_empty() {
+        if n == 0 {
             (lo, hi) = ([0.0; 2], [0.0; 2]);
         }
-        let span = [(hi[0] - lo[0]).max(0.0), (hi[1] - lo[1]).max(0.0)];
-        let cell = extent
-            .max((span[0] * span[1] / finite.len().max(1) as f64).sqrt())
+        let span = [hi[0] - lo[0], hi[1] - lo[1]];
+        let cell = cell
+            .max((span[0] * span[1] / (4 * n + 16) as f64).sqrt())
             .max(span[0].max(span[1]) / 4096.0)
             .max(1e-9);
         let (cols, rows) = ((span[0] / cell) as usize + 1, (span[1] / cell) as usize + 1);
@@ -437,22 +444,23 @@ impl BoundsGrid {
         }
     }
 
-    /// The cells `[c0, c1] × [r0, r1]` that bounds `b` touch, if finite.
+    /// The cells `[c0, c1] × [r0, r1]` that bounds `b` touch; `None` when
+    /// they are not finite or miss the grid's region.
     fn span(&self, b: &[f64; 4]) -> Option<[usize; 4]> {
-        if !b.iter().all(|v| v.is_finite()) {
+        let at = |v: f64, o: f64| ((v - o) / self.cell).floor();
+        let (c0, c1) = (at(b[0], self.origin[0]), at(b[2], self.origin[0]));
+        let (r0, r1) = (at(b[1], self.origin[1]), at(b[3], self.origin[1]));
+        let (cm, rm) = ((self.cols - 1) as f64, (self.rows - 1) as f64);
+        if !(finite(b) && c1 >= 0.0 && r1 >= 0.0 && c0 <= cm && r0 <= rm) {
             return None;
         }
-        let at = |v: f64, o: f64, n: usize| (((v - o) / self.cell).max(0.0) as usize).min(n - 1);
-        Some([
-            at(b[0], self.origin[0], self.cols),
-            at(b[2], self.origin[0], self.cols),
-            at(b[1], self.origin[1], self.rows),
-            at(b[3], self.origin[1], self.rows),
-        ])
+        let clamp = |v: f64, m: f64| v.clamp(0.0, m) as usize;
+        Some([clamp(c0, cm), clamp(c1, cm), clamp(r0, rm), clamp(r1, rm)])
     }
 
-    fn insert(&mut self, i: usize, b: &[f64; 4]) {
-        if let Some([c0, c1, r0, r1]) = self.span(b) {
+    /// Files box `i` under the cells its bounds touch.
+    pub fn insert(&mut self, i: usize, b: &PreparedBox) {
+        if let Some([c0, c1, r0, r1]) = self.span(&b.bounds) {
             for r in r0..=r1 {
                 for c in c0..=c1 {
                     self.cells[r * self.cols + c].push(i);
@@ -461,13 +469,18 @@ impl BoundsGrid {
         }
     }
 
-    /// Whether `hit` holds for a box sharing a cell with bounds `b`.
-    fn any_near(&self, b: &[f64; 4], mut hit: impl FnMut(usize) -> bool) -> bool {
-        let Some([c0, c1, r0, r1]) = self.span(b) else {
-            return false;
-        };
-        (r0..=r1).any(|r| (c0..=c1).any(|c| self.cells[r * self.cols + c].iter().any(|&k| hit(k))))
+    /// The boxes filed under the cells that `b`'s bounds touch: every box
+    /// whose bounds meet `b`'s, some more than once.
+    pub fn near<'a>(&'a self, b: &PreparedBox) -> impl Iterator<Item = usize> + 'a {
+        let [c0, c1, r0, r1] = self.span(&b.bounds).unwrap_or([1, 0, 1, 0]);
+        (r0..=r1).flat_map(move |r| {
+            (c0..=c1).flat_map(move |c| self.cells[r * self.cols + c].iter().copied())
+        })
     }
+}
+
+fn finite(b: &[f64; 4]) -> bool {
+    b.iter().all(|v| v.is_finite())
 }
 
 /// Solidity of a mask as DESIGN.md and the paper define it: the *minimum* over
@@ -657,7 +670,7 @@ mod tests {
     }
 
     #[test]
-    fn side_cover_bounds_the_intersection_and_is_exact_for_a_cross() {
+    fn side_cover_and_iou_upper_bound_the_exact_values_and_are_tight_for_a_cross() {
         use rand::{Rng, SeedableRng};
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
         let mut random = || {
@@ -671,11 +684,17 @@ mod tests {
         };
         for _ in 0..2000 {
             let (a, b) = (random(), random());
-            let (pa, pb) = (Prepared::new(&a), Prepared::new(&b));
+            let (pa, pb) = (PreparedBox::new(&a), PreparedBox::new(&b));
             let exact = intersection_area(&a, &b);
             for cover in [pa.side_cover(&pb), pb.side_cover(&pa)] {
                 assert!(cover >= exact - 1e-9, "{a:?} {b:?}: {cover} < {exact}");
             }
+            let (upper, v) = (pa.iou_upper(&pb), iou(&a, &b));
+            // Rectangles that do not overlap have a separating side (SAT).
+            assert!(
+                upper >= v - 1e-9 && (v > 0.0 || upper == 0.0),
+                "{a:?} {b:?}"
+            );
         }
         // Two 100 × 10 bars crossing at right angles, turned by 45°, share
         // 10 × 10; their axis-aligned bounds allow the whole bar.
@@ -683,7 +702,7 @@ mod tests {
             RBox::new(50.0, 50.0, 100.0, 10.0, 45.0),
             RBox::new(50.0, 50.0, 100.0, 10.0, -45.0),
         );
-        let (pa, pb) = (Prepared::new(&a), Prepared::new(&b));
+        let (pa, pb) = (PreparedBox::new(&a), PreparedBox::new(&b));
         assert!(close(pa.side_cover(&pb), 100.0, 1e-9));
         assert!(close(pb.side_cover(&pa), 100.0, 1e-9));
         assert!(close(
