@@ -472,6 +472,7 @@ impl BoundsGrid {
     /// The boxes filed under the cells that `b`'s bounds touch: every box
     /// whose bounds meet `b`'s, some more than once.
     pub fn near<'a>(&'a self, b: &PreparedBox) -> impl Iterator<Item = usize> + 'a {
+        // Bounds that meet nothing: empty ranges.
         let [c0, c1, r0, r1] = self.span(&b.bounds).unwrap_or([1, 0, 1, 0]);
         (r0..=r1).flat_map(move |r| {
             (c0..=c1).flat_map(move |c| self.cells[r * self.cols + c].iter().copied())

@@ -85,6 +85,12 @@ pub struct RoiConfig {
     /// The correlation head's context square around a part box has side
     /// `max(corr_context · max(w, h), corr_min_context)` pixels: the
     /// larger of a multiple of the part and a typical object's reach.
+    /// 256 px (a whole wrench, ~150 px long, from any of its parts) on a
+    /// 12 × 12 sibling map, against 128 px on 8 × 8, in one 60-minute run
+    /// each on the six objects (6174 steps, 13 minutes of it beside a CI
+    /// run, vs 6333): val6 AP50 / AP75 / mIoU 0.504 / 0.248 / 0.529 vs
+    /// 0.483 / 0.215 / 0.516, mean AP50 over the six one-object test sets
+    /// 0.413 vs 0.405; wrench 0.236 vs 0.154, t-screw 0.399 vs 0.446.
     pub corr_context: f64,
     pub corr_min_context: f64,
     /// The sibling map divides the context square into this many cells a
@@ -186,8 +192,8 @@ impl NetConfig {
                 mask_dim: 32,
                 mask_rois_per_image: 16,
                 corr_context: 2.5,
-                corr_min_context: 128.0,
-                corr_grid: 8,
+                corr_min_context: 256.0,
+                corr_grid: 12,
                 sibling_thresh: 0.1,
                 mask_thresh: 0.4,
                 score_thresh: 0.2,
@@ -209,6 +215,8 @@ impl NetConfig {
                 c.roi.mask_convs = 2;
                 c.rpn.batch_per_image = 128;
                 c.train_size = 128;
+                c.roi.corr_min_context = 128.0;
+                c.roi.corr_grid = 8;
             }
             other => anyhow::bail!("unknown preset '{other}' (known: tiny, default)"),
         }

@@ -805,12 +805,12 @@ mod tests {
     #[test]
     fn context_square_is_centred_turned_and_at_least_the_minimum() {
         let cfg = NetConfig::preset("default", 1, 2).unwrap();
-        let long = RBox::new(100.0, 50.0, 80.0, 12.0, 30.0);
+        let long = RBox::new(100.0, 50.0, 120.0, 12.0, 30.0);
         let c = context_box(&cfg, &long);
         assert_eq!((c.cx, c.cy, c.angle), (100.0, 50.0, 30.0));
-        assert_eq!((c.w, c.h), (200.0, 200.0), "2.5 × the long side");
+        assert_eq!((c.w, c.h), (300.0, 300.0), "2.5 × the long side");
         let small = context_box(&cfg, &RBox::new(0.0, 0.0, 20.0, 10.0, -45.0));
-        assert_eq!((small.w, small.h), (128.0, 128.0), "the minimum side");
+        assert_eq!((small.w, small.h), (256.0, 256.0), "the minimum side");
     }
 
     #[test]

@@ -24,9 +24,9 @@ pub enum Label {
 /// anchor overlaps well still get a positive).
 ///
 /// Exact IoUs (polygon clipping) are computed only where they can matter:
-/// for pairs whose IoU bound ([`PreparedBox::iou_upper`]) reaches `lo`, and, for the few
-/// ground truths that no box reaches `lo` with, for all their overlapping
-/// boxes. The labels are those of computing every IoU.
+/// for pairs whose IoU bound ([`PreparedBox::iou_upper`]) reaches `lo`,
+/// and, for the few ground truths that no box reaches `lo` with, for all
+/// their overlapping boxes. The labels are those of computing every IoU.
 pub fn match_boxes(
     boxes: &[RBox],
     gts: &[RBox],
