@@ -43,8 +43,9 @@ pub struct RpnConfig {
     /// objects has 120–400 visible parts and NMS at 0.7 leaves several
     /// proposals on each, so the counts scale with the area: 4 000 / 1 500
     /// are the training crop's 1 000 / 300 times the 4.7 × larger image.
-    /// Measured on the shipped model (6333 steps), val6 AP50 / AP75 /
-    /// mIoU and the mean AP50 over the six one-object test sets: 800 / 400
+    /// Measured on the previous model (6333 steps, 128-px context), val6
+    /// AP50 / AP75 / mIoU and the mean AP50 over the six one-object test
+    /// sets: 800 / 400
     /// (the old setting) 0.376 / 0.164 / 0.425, 0.324; 2 000 / 1 000 0.432
     /// / 0.183 / 0.504, 0.396; 2 000 / 1 500 0.441, 0.404; 4 000 / 1 500
     /// 0.474 / 0.193 / 0.526, 0.406; 4 000 / 2 000 0.483, 0.400; 6 000 /
@@ -127,7 +128,7 @@ pub struct RoiConfig {
     pub aggregate_eps: f64,
     /// IoU above which a part detection suppresses a lower-scored one of
     /// any class: one place holds one part, and per-class NMS kept
-    /// duplicates of another class. Measured on the shipped model (mean
+    /// duplicates of another class. Measured on the previous model (mean
     /// AP50 / AP75 / mIoU over the six one-object test sets; val6 AP50 /
     /// AP75; part detections in a 40-object scene): per class at 0.5
     /// 0.406 / 0.178 / 0.497, 0.474 / 0.193, 215; per class at 0.4 0.404 /
@@ -215,6 +216,7 @@ impl NetConfig {
                 c.roi.mask_convs = 2;
                 c.rpn.batch_per_image = 128;
                 c.train_size = 128;
+                // Its test crops are 96–128 px: the small context square.
                 c.roi.corr_min_context = 128.0;
                 c.roi.corr_grid = 8;
             }
