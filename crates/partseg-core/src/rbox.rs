@@ -287,9 +287,9 @@ impl PreparedBox {
 
 /// An upper bound of the IoU of two boxes from their axis-aligned bounds
 /// (`[x0, y0, x1, y1]`, [`RBox::bounds`]) and areas: the intersection is at
-/// most that of the bounds and at most the smaller area. It lets matching
-/// and NMS skip the polygon clipping of pairs that cannot reach a threshold.
-pub fn iou_bound(a: &[f64; 4], area_a: f64, b: &[f64; 4], area_b: f64) -> f64 {
+/// most that of the bounds and at most the smaller area. The first, cheapest
+/// test of [`PreparedBox::iou_upper`].
+fn iou_bound(a: &[f64; 4], area_a: f64, b: &[f64; 4], area_b: f64) -> f64 {
     let w = (a[2].min(b[2]) - a[0].max(b[0])).max(0.0);
     let h = (a[3].min(b[3]) - a[1].max(b[1])).max(0.0);
     let inter = (w * h).min(area_a.min(area_b));
