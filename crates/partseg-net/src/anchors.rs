@@ -37,20 +37,29 @@ impl AnchorSpec {
     /// The anchors of level `level` (size `sizes[level]`) on a map of
     /// `rows × cols` cells of `stride` pixels.
     pub fn level(&self, level: usize, stride: f64, rows: usize, cols: usize) -> Vec<RBox> {
+        (0..self.per_cell() * rows * cols)
+            .map(|k| self.anchor(level, stride, cols, k, rows * cols))
+            .collect()
+    }
+
+    /// Anchor `k` of [`AnchorSpec::level`] on a map of `cells` cells,
+    /// `cols` to a row, without building the others (inference ranks a
+    /// stride-4 level's million anchors and decodes a few thousand).
+    pub fn anchor(&self, level: usize, stride: f64, cols: usize, k: usize, cells: usize) -> RBox {
         let size = self.sizes[level];
-        let mut out = Vec::with_capacity(self.per_cell() * rows * cols);
-        for &r in &self.aspect_ratios {
-            let (w, h) = (size / r.sqrt(), size * r.sqrt());
-            for &a in &self.angles {
-                for y in 0..rows {
-                    for x in 0..cols {
-                        let (cx, cy) = ((x as f64 + 0.5) * stride, (y as f64 + 0.5) * stride);
-                        out.push(RBox::new(cx, cy, w, h, a));
-                    }
-                }
-            }
-        }
-        out
+        let (kind, cell) = (k / cells, k % cells);
+        let (r, a) = (
+            self.aspect_ratios[kind / self.angles.len()],
+            self.angles[kind % self.angles.len()],
+        );
+        let (y, x) = (cell / cols, cell % cols);
+        RBox::new(
+            (x as f64 + 0.5) * stride,
+            (y as f64 + 0.5) * stride,
+            size / r.sqrt(),
+            size * r.sqrt(),
+            a,
+        )
     }
 }
 

@@ -231,14 +231,90 @@ struct RpnCpu {
 
 impl RpnCpu {
     fn proposals(&self, b: usize, pre: usize, post: usize, nms_thresh: f64) -> Vec<(RBox, f32)> {
-        let levels: Vec<LevelOutput> = (0..self.anchors.len())
-            .map(|l| LevelOutput {
-                anchors: &self.anchors[l],
+        let tables: Vec<_> = (0..self.anchors.len())
+            .map(|l| move |k: usize| (self.anchors[l][k], deltas_at(&self.deltas[b][l], k)))
+            .collect();
+        let levels: Vec<LevelOutput> = tables
+            .iter()
+            .enumerate()
+            .map(|(l, table)| LevelOutput {
                 logits: &self.logits[b][l],
-                deltas: &self.deltas[b][l],
+                anchor_deltas: table,
             })
             .collect();
         proposals(&levels, pre, post, nms_thresh)
+    }
+}
+
+/// The RPN of one image at inference: every anchor's objectness, and the
+/// head's hidden map (channels last) from which [`RpnLazy::proposals`]
+/// computes the box deltas of the anchors ranked into the pre-NMS best
+/// only. The deltas 1×1 convolution over every cell of the stride-4 map,
+/// and copying its million rows out, took ~15% of the backbone + RPN time.
+struct RpnLazy {
+    logits: Vec<Vec<f32>>,
+    hidden: Vec<CpuMap>,
+    /// The deltas convolution as `[5A, F]` weights and `[5A]` biases.
+    weights: Vec<f32>,
+    bias: Vec<f32>,
+}
+
+impl RpnLazy {
+    fn new(net: &PartNet, feats: &[Tensor<4>]) -> RpnLazy {
+        let (weights, bias) = net.rpn.delta_params();
+        let (logits, hidden) = net
+            .rpn
+            .objectness(feats)
+            .into_iter()
+            .map(|(obj, t)| (floats(obj), CpuMap::new(&t)))
+            .unzip();
+        RpnLazy {
+            logits,
+            hidden,
+            weights,
+            bias,
+        }
+    }
+
+    /// Deltas of anchor `k` of a level whose hidden map is `t`: kind
+    /// `k / cells` at cell `k % cells` ([`crate::anchors`]' order).
+    fn deltas(&self, t: &CpuMap, k: usize) -> [f64; 5] {
+        let (kind, cell) = (k / t.cells(), k % t.cells());
+        let x = t.cell(cell);
+        std::array::from_fn(|j| {
+            let o = 5 * kind + j;
+            let w = &self.weights[o * x.len()..(o + 1) * x.len()];
+            let dot: f32 = w.iter().zip(x).map(|(a, b)| a * b).sum();
+            (dot + self.bias[o]) as f64
+        })
+    }
+
+    fn proposals(&self, cfg: &NetConfig) -> Vec<RBox> {
+        let strides = cfg.strides();
+        let tables: Vec<_> = self
+            .hidden
+            .iter()
+            .enumerate()
+            .map(|(l, t)| {
+                move |k: usize| {
+                    let anchor = cfg.anchors.anchor(l, strides[l], t.cols(), k, t.cells());
+                    (anchor, self.deltas(t, k))
+                }
+            })
+            .collect();
+        let levels: Vec<LevelOutput> = tables
+            .iter()
+            .zip(&self.logits)
+            .map(|(table, logits)| LevelOutput {
+                logits,
+                anchor_deltas: table,
+            })
+            .collect();
+        let (pre, post) = (cfg.rpn.pre_nms_test, cfg.rpn.post_nms_test);
+        proposals(&levels, pre, post, cfg.rpn.nms)
+            .into_iter()
+            .map(|p| p.0)
+            .collect()
     }
 }
 
@@ -629,16 +705,9 @@ pub fn detect(
     let feats = net
         .backbone
         .forward(tensor(padded, [1, 1, ph, pw], &device));
-    let rpn = net.rpn.forward(&feats);
     // Proposals and the CPU copies of the FPN maps side by side.
     let (props, maps) = rayon::join(
-        || {
-            rpn_to_cpu(cfg, &feats, &rpn)
-                .proposals(0, cfg.rpn.pre_nms_test, cfg.rpn.post_nms_test, cfg.rpn.nms)
-                .into_iter()
-                .map(|p| p.0)
-                .collect::<Vec<RBox>>()
-        },
+        || RpnLazy::new(net, &feats).proposals(cfg),
         || feats.iter().map(CpuMap::new).collect::<Vec<CpuMap>>(),
     );
     if props.is_empty() {
@@ -768,6 +837,36 @@ mod tests {
         let classes = [0, 1, 1, 0, 1];
         let one = floats(sigmoid(net.mask_head.forward(pooled.clone(), &classes)));
         assert_eq!(mask_probs(&net, pooled, &classes), one);
+    }
+
+    #[test]
+    fn proposals_from_lazy_deltas_are_those_of_the_full_rpn() {
+        let d = Device::flex();
+        let mut cfg = NetConfig::preset("tiny", 2, 3).unwrap();
+        // Every level keeps candidates, and NMS has work to do.
+        (cfg.rpn.pre_nms_test, cfg.rpn.post_nms_test) = (300, 200);
+        let net = PartNet::new(&cfg, &d);
+        let x: Tensor<4> = Tensor::random(
+            [1, 1, 96, 128],
+            burn::tensor::Distribution::Normal(0.0, 1.0),
+            &d,
+        );
+        let feats = net.backbone.forward(x);
+        let full: Vec<RBox> = rpn_to_cpu(&cfg, &feats, &net.rpn.forward(&feats))
+            .proposals(0, 300, 200, cfg.rpn.nms)
+            .into_iter()
+            .map(|p| p.0)
+            .collect();
+        let lazy = RpnLazy::new(&net, &feats).proposals(&cfg);
+        assert_eq!(full.len(), 200);
+        assert_eq!(lazy.len(), full.len());
+        for (a, b) in lazy.iter().zip(&full) {
+            let (a, b) = (a.to_array(), b.to_array());
+            assert!(
+                a.iter().zip(&b).all(|(p, q)| (p - q).abs() < 1e-3),
+                "{a:?} vs {b:?}"
+            );
+        }
     }
 
     #[test]

@@ -131,20 +131,53 @@ impl RpnHead {
     /// Per level: objectness `[B, A·H·W]` and deltas `[B, A·H·W, 5]`, in
     /// the anchor order of [`crate::anchors::AnchorSpec::level`].
     pub fn forward(&self, feats: &[Tensor<4>]) -> Vec<(Tensor<2>, Tensor<3>)> {
+        self.objectness(feats)
+            .into_iter()
+            .map(|(obj, t)| {
+                let [b, _, h, w] = t.dims();
+                let a = obj.dims()[1] / (h * w);
+                let d = self
+                    .deltas
+                    .forward(t)
+                    .reshape([b, a, 5, h * w])
+                    .swap_dims(2, 3);
+                (obj, d.reshape([b, a * h * w, 5]))
+            })
+            .collect()
+    }
+
+    /// Per level: objectness `[B, A·H·W]` and the hidden map `[B, F, H, W]`
+    /// the deltas are a 1×1 convolution of ([`RpnHead::delta_params`]).
+    pub fn objectness(&self, feats: &[Tensor<4>]) -> Vec<(Tensor<2>, Tensor<4>)> {
         feats
             .iter()
             .map(|f| {
                 let t = relu(self.conv.forward(f.clone()));
                 let obj = self.objectness.forward(t.clone());
                 let [b, a, h, w] = obj.dims();
-                let d = self
-                    .deltas
-                    .forward(t)
-                    .reshape([b, a, 5, h * w])
-                    .swap_dims(2, 3);
-                (obj.reshape([b, a * h * w]), d.reshape([b, a * h * w, 5]))
+                (obj.reshape([b, a * h * w]), t)
             })
             .collect()
+    }
+
+    /// The deltas convolution as row-major `[5A, F]` weights (output
+    /// channel `5·kind + j` is delta `j` of anchor kind `kind`) and `[5A]`
+    /// biases.
+    pub fn delta_params(&self) -> (Vec<f32>, Vec<f32>) {
+        let flat = |t: Tensor<1>| {
+            t.into_data()
+                .convert::<f32>()
+                .try_to_vec::<f32>()
+                .expect("f32 parameters")
+        };
+        let w = self.deltas.weight.val();
+        let n: usize = w.dims().iter().product();
+        let bias = self
+            .deltas
+            .bias
+            .as_ref()
+            .expect("the deltas conv has a bias");
+        (flat(w.reshape([n])), flat(bias.val()))
     }
 }
 

@@ -8,11 +8,12 @@ use rayon::prelude::*;
 
 /// One level's RPN output for one image, on the CPU.
 pub struct LevelOutput<'a> {
-    pub anchors: &'a [RBox],
     /// Objectness logits, one per anchor.
     pub logits: &'a [f32],
-    /// Deltas, 5 per anchor.
-    pub deltas: &'a [f32],
+    /// Anchor `k` and its 5 box deltas, asked only for the anchors ranked
+    /// into the `pre_nms` best (inference computes the deltas of those
+    /// alone).
+    pub anchor_deltas: &'a (dyn Fn(usize) -> (RBox, [f64; 5]) + Sync),
 }
 
 /// Boxes smaller than this (pixels) on either side are dropped.
@@ -47,8 +48,8 @@ fn level_proposals(lv: &LevelOutput, pre_nms: usize, nms_thresh: f64) -> Vec<(RB
     let mut boxes = Vec::with_capacity(k);
     let mut scores = Vec::with_capacity(k);
     for &i in &order {
-        let d = deltas_at(lv.deltas, i);
-        let b = decode_deltas(&lv.anchors[i], d, RPN_BOX_WEIGHTS);
+        let (anchor, d) = (lv.anchor_deltas)(i);
+        let b = decode_deltas(&anchor, d, RPN_BOX_WEIGHTS);
         let finite = b.to_array().iter().all(|v| v.is_finite());
         if finite && b.w >= MIN_SIDE && b.h >= MIN_SIDE {
             boxes.push(b);
@@ -82,10 +83,10 @@ mod tests {
         let mut deltas = vec![0.0f32; 20];
         deltas[12] = 2f32.ln();
         deltas[14] = 0.5;
+        let table = |k: usize| (anchors[k], deltas_at(&deltas, k));
         let lv = LevelOutput {
-            anchors: &anchors,
             logits: &logits,
-            deltas: &deltas,
+            anchor_deltas: &table,
         };
         let p = proposals(&[lv], 4, 10, 0.5);
         let idx: Vec<f32> = p.iter().map(|x| x.1).collect();
@@ -94,9 +95,8 @@ mod tests {
         assert!((b.w - 16.0).abs() < 1e-6 && (b.angle - 0.5f64.to_degrees()).abs() < 1e-4);
         // pre_nms keeps the best two only.
         let lv = LevelOutput {
-            anchors: &anchors,
             logits: &logits,
-            deltas: &deltas,
+            anchor_deltas: &table,
         };
         assert_eq!(proposals(&[lv], 2, 10, 0.5).len(), 2);
     }

@@ -123,6 +123,20 @@ impl CpuMap {
     pub fn channels(&self) -> usize {
         self.c
     }
+
+    /// Cells in the map (rows × columns).
+    pub fn cells(&self) -> usize {
+        self.h * self.w
+    }
+
+    pub fn cols(&self) -> usize {
+        self.w
+    }
+
+    /// The C values of cell `index` (row-major: `row · W + column`).
+    pub fn cell(&self, index: usize) -> &[f32] {
+        &self.hwc[index * self.c..(index + 1) * self.c]
+    }
 }
 
 impl RoiAlignRotated {
