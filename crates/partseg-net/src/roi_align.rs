@@ -61,37 +61,50 @@ impl RoiAlignRotated {
     /// For every (roi, bin row, bin column, sample, corner): the flat cell
     /// index and the bilinear weight divided by the samples per bin.
     fn corners(&self, boxes: &[[f64; 5]], stride: f64, h: usize, w: usize) -> (Vec<i64>, Vec<f32>) {
-        let (p, s) = (self.size, self.sampling);
-        let n = boxes.len() * p * p * s * s * 4;
+        let n = boxes.len() * self.size * self.size * self.sampling * self.sampling * 4;
         let (mut idx, mut wts) = (Vec::with_capacity(n), Vec::with_capacity(n));
-        let count = (s * s) as f64;
         for b in boxes {
-            let cx = b[0] / stride - 0.5;
-            let cy = b[1] / stride - 0.5;
-            let (bw, bh) = (b[2] / stride, b[3] / stride);
-            let (sin, cos) = b[4].to_radians().sin_cos();
-            // Sample k of bin `bin` along an axis of length `len`.
-            let at = |len: f64, bin: usize, k: usize| {
-                -len / 2.0 + bin as f64 * len / p as f64 + (k as f64 + 0.5) * len / (p * s) as f64
-            };
-            for ph in 0..p {
-                for pw in 0..p {
-                    for iy in 0..s {
-                        let yy = at(bh, ph, iy);
-                        for ix in 0..s {
-                            let xx = at(bw, pw, ix);
-                            let y = yy * cos - xx * sin + cy;
-                            let x = yy * sin + xx * cos + cx;
-                            for (i, wt) in bilinear(x, y, w, h) {
-                                idx.push(i as i64);
-                                wts.push((wt / count) as f32);
-                            }
+            self.box_corners(b, stride, h, w, &mut idx, &mut wts);
+        }
+        (idx, wts)
+    }
+
+    /// [`RoiAlignRotated::corners`] of one box, appended to `idx` and `wts`.
+    fn box_corners(
+        &self,
+        b: &[f64; 5],
+        stride: f64,
+        h: usize,
+        w: usize,
+        idx: &mut Vec<i64>,
+        wts: &mut Vec<f32>,
+    ) {
+        let (p, s) = (self.size, self.sampling);
+        let count = (s * s) as f64;
+        let cx = b[0] / stride - 0.5;
+        let cy = b[1] / stride - 0.5;
+        let (bw, bh) = (b[2] / stride, b[3] / stride);
+        let (sin, cos) = b[4].to_radians().sin_cos();
+        // Sample k of bin `bin` along an axis of length `len`.
+        let at = |len: f64, bin: usize, k: usize| {
+            -len / 2.0 + bin as f64 * len / p as f64 + (k as f64 + 0.5) * len / (p * s) as f64
+        };
+        for ph in 0..p {
+            for pw in 0..p {
+                for iy in 0..s {
+                    let yy = at(bh, ph, iy);
+                    for ix in 0..s {
+                        let xx = at(bw, pw, ix);
+                        let y = yy * cos - xx * sin + cy;
+                        let x = yy * sin + xx * cos + cx;
+                        for (i, wt) in bilinear(x, y, w, h) {
+                            idx.push(i as i64);
+                            wts.push((wt / count) as f32);
                         }
                     }
                 }
             }
         }
-        (idx, wts)
     }
 }
 
@@ -142,40 +155,74 @@ impl CpuMap {
 impl RoiAlignRotated {
     /// [`RoiAlignRotated::pool`] on a [`CpuMap`], without gradients:
     /// `[R, C, size, size]` values, row-major. Boxes are independent, so
-    /// they are pooled in chunks across the cores (a dense scene's 1 500
-    /// proposals: 60 → 30 ms on 2 cores).
+    /// they are pooled in chunks across the cores, straight into the
+    /// output, 16 channels at a time in registers (a dense scene's 1 500
+    /// proposals on 2 cores: 60 ms on one core, 30 ms in chunks, 20 ms
+    /// with the blocks; `cargo run --release -p partseg-net --example
+    /// poolbench`).
     pub fn pool_cpu(&self, map: &CpuMap, boxes: &[[f64; 5]], stride: f64) -> Vec<f32> {
+        let per_roi = map.c * self.size * self.size;
+        let mut out = vec![0.0f32; boxes.len() * per_roi];
         let chunk = boxes.len().div_ceil(rayon::current_num_threads()).max(1);
-        boxes
-            .par_chunks(chunk)
-            .map(|b| self.pool_chunk(map, b, stride))
-            .collect::<Vec<_>>()
-            .concat()
-    }
-
-    fn pool_chunk(&self, map: &CpuMap, boxes: &[[f64; 5]], stride: f64) -> Vec<f32> {
-        let (c, p) = (map.c, self.size);
-        let (idx, wts) = self.corners(boxes, stride, map.h, map.w);
-        let per_bin = 4 * self.sampling * self.sampling;
-        let mut out = vec![0.0f32; boxes.len() * c * p * p];
-        let mut acc = vec![0.0f32; c];
-        for bin in 0..boxes.len() * p * p {
-            acc.iter_mut().for_each(|a| *a = 0.0);
-            for k in bin * per_bin..(bin + 1) * per_bin {
-                let wt = wts[k];
-                if wt != 0.0 {
-                    let cell = &map.hwc[idx[k] as usize * c..(idx[k] as usize + 1) * c];
-                    acc.iter_mut().zip(cell).for_each(|(a, &v)| *a += wt * v);
-                }
-            }
-            // bin = roi · P² + cell of the P×P grid.
-            let (roi, cell) = (bin / (p * p), bin % (p * p));
-            for (ch, &a) in acc.iter().enumerate() {
-                out[(roi * c + ch) * p * p + cell] = a;
-            }
-        }
+        out.par_chunks_mut(chunk * per_roi)
+            .zip(boxes.par_chunks(chunk))
+            .for_each(|(out, b)| self.pool_chunk(map, b, stride, out));
         out
     }
+
+    /// Pools `boxes` into `out` (`[boxes, C, size, size]`).
+    fn pool_chunk(&self, map: &CpuMap, boxes: &[[f64; 5]], stride: f64, out: &mut [f32]) {
+        let (c, cells) = (map.c, self.size * self.size);
+        let per_bin = 4 * self.sampling * self.sampling;
+        let (mut idx, mut wts) = (Vec::new(), Vec::new());
+        for (b, roi) in boxes.iter().zip(out.chunks_mut(c * cells)) {
+            (idx.clear(), wts.clear());
+            self.box_corners(b, stride, map.h, map.w, &mut idx, &mut wts);
+            for cell in 0..cells {
+                let taps = cell * per_bin..(cell + 1) * per_bin;
+                let (idx, wts) = (&idx[taps.clone()], &wts[taps]);
+                // Channel blocks of BLOCK keep the sums in registers;
+                // every channel adds its taps in tap order, as before.
+                let mut c0 = 0;
+                while c0 < c {
+                    let n = BLOCK.min(c - c0);
+                    let acc = if n == BLOCK {
+                        block_sum::<BLOCK>(map, c0, idx, wts)
+                    } else {
+                        let mut acc = [0.0f32; BLOCK];
+                        for (&i, &wt) in idx.iter().zip(wts).filter(|t| *t.1 != 0.0) {
+                            let v = &map.hwc[i as usize * c + c0..][..n];
+                            acc.iter_mut().zip(v).for_each(|(a, &v)| *a += wt * v);
+                        }
+                        acc
+                    };
+                    for (j, &a) in acc[..n].iter().enumerate() {
+                        roi[(c0 + j) * cells + cell] = a;
+                    }
+                    c0 += n;
+                }
+            }
+        }
+    }
+}
+
+/// Channels summed at once by [`RoiAlignRotated::pool_cpu`].
+const BLOCK: usize = 16;
+
+/// Σ over taps of weight × the `N` channels from `c0` of the tap's cell.
+fn block_sum<const N: usize>(map: &CpuMap, c0: usize, idx: &[i64], wts: &[f32]) -> [f32; N] {
+    let mut acc = [0.0f32; N];
+    for (&i, &wt) in idx.iter().zip(wts) {
+        if wt != 0.0 {
+            let v: &[f32; N] = map.hwc[i as usize * map.c + c0..][..N]
+                .try_into()
+                .expect("N channels");
+            for j in 0..N {
+                acc[j] += wt * v[j];
+            }
+        }
+    }
+    acc
 }
 
 /// detectron2's `bilinear_interpolate` rule: the four corner cells and
@@ -265,7 +312,8 @@ mod tests {
     fn cpu_pooling_equals_tensor_pooling() {
         use rand::{Rng, SeedableRng};
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
-        let (c, h, w) = (3, 9, 13);
+        // Two full channel blocks and a part one.
+        let (c, h, w) = (2 * BLOCK + 5, 9, 13);
         let v: Vec<f32> = (0..c * h * w).map(|_| rng.gen_range(-1.0..1.0)).collect();
         let f = Tensor::<4>::from_data(TensorData::new(v, [1, c, h, w]), &device());
         let boxes: Vec<[f64; 5]> = (0..6)
