@@ -247,10 +247,19 @@ impl PreparedBox {
         aabb.min(inter / (self.area + o.area - inter))
     }
 
-    /// Whether the IoU exceeds `thresh`, clipping only when its upper bound
-    /// does. NaN areas fail the test and are never suppressed, as with iou().
+    /// Whether the IoU exceeds `thresh`, clipping only when its upper
+    /// bounds do: first min / max of the areas (the IoU when one box holds
+    /// the other), then [`PreparedBox::iou_upper`]. NaN areas fail the
+    /// test and are never suppressed, as with iou().
     fn iou_exceeds(&self, o: &PreparedBox, thresh: f64) -> bool {
-        self.iou_upper(o) > thresh && self.iou(o) > thresh
+        let (lo, hi) = (self.area.min(o.area), self.area.max(o.area));
+        lo > thresh * hi && self.iou_upper(o) > thresh && self.iou(o) > thresh
+    }
+
+    /// Whether the axis-aligned bounds meet (touching included).
+    fn bounds_meet(&self, o: &PreparedBox) -> bool {
+        let (a, b) = (self.bounds, o.bounds);
+        a[0] <= b[2] && b[0] <= a[2] && a[1] <= b[3] && b[1] <= a[3]
     }
 
     /// An upper bound of the area common to this box and `o`: in this
@@ -375,21 +384,35 @@ pub fn nms(boxes: &[RBox], scores: &[f64], thresh: f64) -> Vec<usize> {
     order.sort_by(|&i, &j| key(j).total_cmp(&key(i)));
     let prepared: Vec<PreparedBox> = boxes.iter().map(PreparedBox::new).collect();
     let mut keep: Vec<usize> = Vec::new();
+    let mut seen = vec![usize::MAX; boxes.len()];
     // Boxes whose bounds do not meet have an IoU of 0, which suppresses only
     // below a threshold of 0: then every pair is compared. Cells as wide as
-    // the largest box: it spans at most 2 × 2.
+    // the median box: larger boxes span a few cells, and a few large boxes
+    // do not coarsen the grid for all (cells as wide as the largest box
+    // made a query scan a third of the kept boxes of an RPN level).
     let mut grid = (thresh >= 0.0).then(|| {
-        let extent = prepared
+        let mut extents: Vec<f64> = prepared
             .iter()
             .map(|p| &p.bounds)
             .filter(|b| finite(b))
-            .fold(0.0f64, |e, b| e.max(b[2] - b[0]).max(b[3] - b[1]));
-        BoundsGrid::new(&prepared, extent)
+            .map(|b| (b[2] - b[0]).max(b[3] - b[1]))
+            .collect();
+        let mid = extents.len() / 2;
+        let median = match extents.is_empty() {
+            true => 0.0,
+            false => *extents.select_nth_unstable_by(mid, f64::total_cmp).1,
+        };
+        BoundsGrid::new(&prepared, median)
     });
     for i in order {
         let p = &prepared[i];
+        // A kept box filed under several of the cells `p` touches is
+        // tested once; boxes whose bounds miss `p`'s have an IoU of 0.
         let suppressed = match &grid {
-            Some(g) => g.near(p).any(|k| prepared[k].iou_exceeds(p, thresh)),
+            Some(g) => g.near(p).any(|k| {
+                let fresh = std::mem::replace(&mut seen[k], i) != i;
+                fresh && prepared[k].bounds_meet(p) && prepared[k].iou_exceeds(p, thresh)
+            }),
             None => keep.iter().any(|&k| prepared[k].iou_exceeds(p, thresh)),
         };
         if !suppressed {
