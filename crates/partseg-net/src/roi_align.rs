@@ -176,7 +176,8 @@ impl RoiAlignRotated {
         let per_bin = 4 * self.sampling * self.sampling;
         let (mut idx, mut wts) = (Vec::new(), Vec::new());
         for (b, roi) in boxes.iter().zip(out.chunks_mut(c * cells)) {
-            (idx.clear(), wts.clear());
+            idx.clear();
+            wts.clear();
             self.box_corners(b, stride, map.h, map.w, &mut idx, &mut wts);
             for cell in 0..cells {
                 let taps = cell * per_bin..(cell + 1) * per_bin;
