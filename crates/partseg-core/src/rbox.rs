@@ -285,8 +285,7 @@ impl PreparedBox {
         if !(self.area > MIN_AREA && o.area > MIN_AREA) {
             return 0.0;
         }
-        let (a, b) = (self.bounds, o.bounds);
-        if !(a[0] <= b[2] && b[0] <= a[2] && a[1] <= b[3] && b[1] <= a[3]) {
+        if !self.bounds_meet(o) {
             return 0.0;
         }
         let inter = clip_area(&self.poly, &o.poly);
