@@ -21,7 +21,7 @@ use crate::frame;
 use crate::losses::{bce_with_logits, cross_entropy, smooth_l1};
 use crate::matcher::{match_boxes, sample, Label};
 use crate::model::PartNet;
-use crate::proposals::{deltas_at, proposals, LevelOutput};
+use crate::proposals::{deltas_at, proposals_of};
 use crate::roi_align::{CpuMap, RoiAlignRotated};
 use crate::siblings;
 use burn::tensor::activation::{sigmoid, softmax};
@@ -234,15 +234,7 @@ impl RpnCpu {
         let tables: Vec<_> = (0..self.anchors.len())
             .map(|l| move |k: usize| (self.anchors[l][k], deltas_at(&self.deltas[b][l], k)))
             .collect();
-        let levels: Vec<LevelOutput> = tables
-            .iter()
-            .enumerate()
-            .map(|(l, table)| LevelOutput {
-                logits: &self.logits[b][l],
-                anchor_deltas: table,
-            })
-            .collect();
-        proposals(&levels, pre, post, nms_thresh)
+        proposals_of(&self.logits[b], &tables, pre, post, nms_thresh)
     }
 }
 
@@ -302,16 +294,8 @@ impl RpnLazy {
                 }
             })
             .collect();
-        let levels: Vec<LevelOutput> = tables
-            .iter()
-            .zip(&self.logits)
-            .map(|(table, logits)| LevelOutput {
-                logits,
-                anchor_deltas: table,
-            })
-            .collect();
         let (pre, post) = (cfg.rpn.pre_nms_test, cfg.rpn.post_nms_test);
-        proposals(&levels, pre, post, cfg.rpn.nms)
+        proposals_of(&self.logits, &tables, pre, post, cfg.rpn.nms)
             .into_iter()
             .map(|p| p.0)
             .collect()

@@ -36,6 +36,29 @@ pub fn proposals(
     all
 }
 
+/// [`proposals`] of levels given as their logits and, per level, the
+/// function that gives anchor `k` and its deltas ([`LevelOutput`]).
+pub fn proposals_of<F>(
+    logits: &[Vec<f32>],
+    anchor_deltas: &[F],
+    pre_nms: usize,
+    post_nms: usize,
+    nms_thresh: f64,
+) -> Vec<(RBox, f32)>
+where
+    F: Fn(usize) -> (RBox, [f64; 5]) + Sync,
+{
+    let levels: Vec<LevelOutput> = logits
+        .iter()
+        .zip(anchor_deltas)
+        .map(|(logits, table)| LevelOutput {
+            logits,
+            anchor_deltas: table,
+        })
+        .collect();
+    proposals(&levels, pre_nms, post_nms, nms_thresh)
+}
+
 /// The `pre_nms` best anchors of one level, decoded and suppressed.
 fn level_proposals(lv: &LevelOutput, pre_nms: usize, nms_thresh: f64) -> Vec<(RBox, f32)> {
     let mut order: Vec<usize> = (0..lv.logits.len()).collect();

@@ -22,31 +22,6 @@ struct Case {
     groups: usize,
 }
 
-#[allow(clippy::too_many_arguments)]
-fn case(
-    batch: usize,
-    cin: usize,
-    cout: usize,
-    hw: [usize; 2],
-    kernel: [usize; 2],
-    stride: usize,
-    pad: [usize; 4],
-    dilation: usize,
-    groups: usize,
-) -> Case {
-    Case {
-        batch,
-        cin,
-        cout,
-        hw,
-        kernel,
-        stride,
-        pad,
-        dilation,
-        groups,
-    }
-}
-
 fn data(t: Tensor<4>) -> Vec<f32> {
     t.into_data()
         .convert::<f32>()
@@ -94,20 +69,19 @@ fn reference(c: &Case, x: &[f32], dy: &[f32], out: [usize; 2]) -> Vec<f32> {
 
 #[test]
 fn conv_weight_gradient_is_the_definition() {
-    // batch, cin, cout, [h, w], [kh, kw], stride, pad (top, left, bottom, right), dilation, groups
     #[rustfmt::skip]
     let cases = [
         // The backbone's shapes at batch 1.
-        case(1, 16, 16, [32, 32], [3, 3], 1, [1; 4], 1, 1),
-        case(1, 1, 16, [33, 30], [3, 3], 2, [1; 4], 1, 1),
-        case(1, 8, 24, [20, 17], [1, 1], 1, [0; 4], 1, 1),
+        Case { batch: 1, cin: 16, cout: 16, hw: [32, 32], kernel: [3, 3], stride: 1, pad: [1; 4], dilation: 1, groups: 1 },
+        Case { batch: 1, cin: 1, cout: 16, hw: [33, 30], kernel: [3, 3], stride: 2, pad: [1; 4], dilation: 1, groups: 1 },
+        Case { batch: 1, cin: 8, cout: 24, hw: [20, 17], kernel: [1, 1], stride: 1, pad: [0; 4], dilation: 1, groups: 1 },
         // A batch of small maps (RoI heads): 3 · 30² = 2700 positions, so
         // GEMM tiles of 2048 span two images.
-        case(3, 6, 5, [30, 30], [3, 3], 1, [1; 4], 1, 1),
+        Case { batch: 3, cin: 6, cout: 5, hw: [30, 30], kernel: [3, 3], stride: 1, pad: [1; 4], dilation: 1, groups: 1 },
         // Unusual geometry.
-        case(2, 4, 6, [19, 23], [5, 3], 3, [2, 0, 1, 2], 1, 1),
-        case(2, 6, 4, [21, 18], [3, 3], 1, [2; 4], 2, 2),
-        case(1, 3, 3, [5, 5], [5, 5], 1, [0; 4], 1, 3),
+        Case { batch: 2, cin: 4, cout: 6, hw: [19, 23], kernel: [5, 3], stride: 3, pad: [2, 0, 1, 2], dilation: 1, groups: 1 },
+        Case { batch: 2, cin: 6, cout: 4, hw: [21, 18], kernel: [3, 3], stride: 1, pad: [2; 4], dilation: 2, groups: 2 },
+        Case { batch: 1, cin: 3, cout: 3, hw: [5, 5], kernel: [5, 5], stride: 1, pad: [0; 4], dilation: 1, groups: 3 },
     ];
     let device = Device::flex().autodiff();
     for (n, c) in cases.iter().enumerate() {
