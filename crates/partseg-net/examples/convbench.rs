@@ -1,8 +1,10 @@
 //! Times a 3×3 convolution's forward pass and its weight gradient on the
-//! backbone's training shapes (batch 1, as each training thread runs):
-//! the backend's gradient (an autodiff backward pass less the forward
-//! pass) against burn-backend's default formula (a convolution by the
-//! output gradient) in the same process.
+//! backbone's training shapes (batch 1, as each training thread runs) and
+//! the mask head's (a batch of 14×14 RoIs): the backend's gradient (an
+//! autodiff backward pass less the forward pass) against burn-backend's
+//! default formula (a convolution by the output gradient) in the same
+//! process. The forward column compares across builds (the patched
+//! burn-flex against upstream's).
 //! `cargo run --release -p partseg-net --example convbench`.
 
 use burn::module::Module;
@@ -20,22 +22,24 @@ fn main() {
     let dev = Device::flex();
     let ad = dev.clone().autodiff();
     let mut rows = Vec::new();
-    for &(cin, cout, hw, stride) in &[
-        (16, 16, 128, 1),
-        (16, 32, 128, 2),
-        (32, 32, 64, 1),
-        (64, 64, 64, 1),
-        (64, 64, 32, 1),
-        (64, 96, 32, 2),
-        (96, 96, 16, 1),
+    for &(n, cin, cout, hw, stride) in &[
+        (1, 16, 16, 128, 1),
+        (1, 16, 32, 128, 2),
+        (1, 32, 32, 64, 1),
+        (1, 64, 64, 64, 1),
+        (1, 64, 64, 32, 1),
+        (1, 64, 96, 32, 2),
+        (1, 96, 96, 16, 1),
+        (160, 64, 32, 14, 1),
+        (160, 32, 32, 14, 1),
     ] {
         let conv = Conv2dConfig::new([cin, cout], [3, 3])
             .with_stride([stride, stride])
             .with_padding(PaddingConfig2d::Explicit(1, 1, 1, 1))
             .init(&ad);
-        let x = Tensor::<4>::random([1, cin, hw, hw], Distribution::Normal(0.0, 1.0), &dev);
+        let x = Tensor::<4>::random([n, cin, hw, hw], Distribution::Normal(0.0, 1.0), &dev);
         let ho = (hw - 1) / stride + 1;
-        let gy = Tensor::<4>::random([1, cout, ho, ho], Distribution::Normal(0.0, 1.0), &dev);
+        let gy = Tensor::<4>::random([n, cout, ho, ho], Distribution::Normal(0.0, 1.0), &dev);
         let (xa, gya) = (
             Tensor::from_inner(x.clone()),
             Tensor::from_inner(gy.clone()),
@@ -68,7 +72,7 @@ fn main() {
             std::hint::black_box(reference().into_data());
         });
         rows.push(vec![
-            format!("{cin}->{cout} {hw}² s{stride}"),
+            format!("{n}×{cin}->{cout} {hw}² s{stride}"),
             format!("{:.2}", t_fwd * 1e3),
             format!("{:.2}", (t_grad - t_fwd) * 1e3),
             format!("{:.2}", t_ref * 1e3),
