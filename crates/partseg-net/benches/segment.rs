@@ -44,8 +44,8 @@ fn main() -> anyhow::Result<()> {
     for i in 0..SCENES {
         let img = generator.scene(i).image;
         // Warm-up: the first pass allocates the network's buffers.
-        partseg_net::infer::segment(&model, &img, &params);
-        let s = partseg_net::infer::segment(&model, &img, &params);
+        partseg_net::infer::segment(&model, &img, &params, None);
+        let s = partseg_net::infer::segment(&model, &img, &params, None);
         let t = s.timings;
         net.push(t.network);
         paste.push(t.paste);

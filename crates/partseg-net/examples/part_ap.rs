@@ -66,7 +66,14 @@ fn main() -> anyhow::Result<()> {
         let img = load_gray(&ds.image_path(info))?;
         let px: Vec<f32> = img.as_raw().iter().map(|&v| normalise(v)).collect();
         let (w, h) = (img.width(), img.height());
-        for d in detect(&model.net, &model.info.config, &px, w as usize, h as usize) {
+        for d in detect(
+            &model.net,
+            &model.info.config,
+            &px,
+            w as usize,
+            h as usize,
+            None,
+        ) {
             let m = paste(
                 &d.probs,
                 d.side,

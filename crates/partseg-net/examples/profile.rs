@@ -67,7 +67,14 @@ fn main() -> anyhow::Result<()> {
     let px: Vec<f32> = img.as_raw().iter().map(|&v| normalise(v)).collect();
     let net = burn::module::Module::valid(&tr.net);
     let t_det = median_secs(3, || {
-        detect(&net, &cfg, &px, img.width() as usize, img.height() as usize);
+        detect(
+            &net,
+            &cfg,
+            &px,
+            img.width() as usize,
+            img.height() as usize,
+            None,
+        );
     });
     let t_bb = median_secs(3, || {
         let x = burn::tensor::Tensor::<4>::zeros([1, 1, 480, 640], &Device::flex());

@@ -672,12 +672,17 @@ impl PartNet {
 
 /// Detects parts in one image (`pixels` normalised, `height × width`);
 /// masks stay on their box grids (see [`PartDetection::probs`]).
+///
+/// `only`: class indices the image is known to hold (a bin of one kind of
+/// part); a RoI then takes the best of these classes, so a part that the
+/// net half takes for another object keeps its own class and score.
 pub fn detect(
     net: &PartNet,
     cfg: &NetConfig,
     pixels: &[f32],
     width: usize,
     height: usize,
+    only: Option<&[usize]>,
 ) -> Vec<PartDetection> {
     let device = net.box_head_device();
     // Pad to a multiple of 16 at the bottom/right: coordinates are unchanged.
@@ -713,14 +718,14 @@ pub fn detect(
     let mut cands: Vec<(usize, usize, f64, RBox)> = Vec::new();
     for (r, prop) in props.iter().enumerate() {
         let row = &scores[r * (nc + 1)..(r + 1) * (nc + 1)];
-        let (c, &s) = row[..nc]
+        let best = row[..nc]
             .iter()
             .enumerate()
-            .max_by(|a, b| a.1.total_cmp(b.1))
-            .expect("≥ 1 class");
-        if (s as f64) < cfg.roi.score_thresh {
+            .filter(|(c, _)| only.is_none_or(|o| o.contains(c)))
+            .max_by(|a, b| a.1.total_cmp(b.1));
+        let Some((c, &s)) = best.filter(|b| *b.1 as f64 >= cfg.roi.score_thresh) else {
             continue;
-        }
+        };
         let d = deltas_at(&deltas, r);
         let b = decode_deltas(prop, d, ROI_BOX_WEIGHTS);
         if b.w >= 1.0 && b.h >= 1.0 && b.to_array().iter().all(|x| x.is_finite()) {

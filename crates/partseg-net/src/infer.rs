@@ -30,12 +30,18 @@ pub struct Segmented {
 }
 
 /// Runs the whole pipeline on a grayscale image; `params` are usually
-/// the model's own ([`crate::checkpoint::ModelInfo::aggregate_params`]).
-pub fn segment(model: &Model, img: &image::GrayImage, params: &Params) -> Segmented {
+/// the model's own ([`crate::checkpoint::ModelInfo::aggregate_params`]);
+/// `only`: the class indices the image may hold (see [`detect`]).
+pub fn segment(
+    model: &Model,
+    img: &image::GrayImage,
+    params: &Params,
+    only: Option<&[usize]>,
+) -> Segmented {
     let (w, h) = (img.width() as usize, img.height() as usize);
     let t0 = Instant::now();
     let pixels: Vec<f32> = img.as_raw().iter().map(|&v| normalise(v)).collect();
-    let detections = detect(&model.net, &model.info.config, &pixels, w, h);
+    let detections = detect(&model.net, &model.info.config, &pixels, w, h, only);
     let t1 = Instant::now();
     let classes = &model.info.classes;
     let mask_thresh = model.info.config.roi.mask_thresh;

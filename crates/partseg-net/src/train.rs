@@ -117,7 +117,7 @@ pub fn validate(net: &PartNet, info: &ModelInfo, val: &ValSet) -> Result<Summary
     };
     let mut all = Vec::new();
     for (im, img) in val.gt.images.iter().zip(&val.images) {
-        let seg = segment(&model, img, &info.aggregate_params());
+        let seg = segment(&model, img, &info.aggregate_params(), None);
         all.extend(results(&seg.instances, im.id, &im.file_name));
     }
     evaluate(&val.gt, &all, 200)

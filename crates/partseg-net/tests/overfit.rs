@@ -1,7 +1,9 @@
 //! The tiny preset learns one synthetic scene of L-shaped objects (two
 //! rectangular parts each): the loss falls and, after aggregation, mask
-//! AP50 on that scene reaches 0.9 in 200 steps (about two minutes on an
-//! idle 2-core CPU). Also: a saved model loads back and gives identical
+//! AP50 on that scene reaches 0.9 in 300 steps (under a minute on an idle
+//! 2-core CPU). Why 300: at 200 steps AP50 sat at 0.95–1.0 for most seeds,
+//! but a CPU of another SIMD width (other rounding in the GEMMs, hence
+//! another trajectory) gave 0.894; at 300 it was 1.0 for seeds 0–8. Also: a saved model loads back and gives identical
 //! outputs, and a batch's gradients (one thread and graph per image) are
 //! the mean of each image's gradients on the net itself.
 
@@ -124,7 +126,7 @@ fn tiny_preset_overfits_one_scene_and_round_trips() {
     cfg.train_size = W as usize;
     let info = ModelInfo::new(cfg, vec![category()], vec![2]);
     let opts = TrainOptions {
-        steps: 200,
+        steps: 300,
         time_limit: None,
         batch: 2,
         lr: 2e-3,
@@ -167,9 +169,9 @@ fn tiny_preset_overfits_one_scene_and_round_trips() {
     let m = checkpoint::load(&out, &device).unwrap();
     assert_eq!(m.info.step, tr.info.step);
     let px: Vec<f32> = sc.image.as_raw().iter().map(|&v| normalise(v)).collect();
-    let a = detect(&m.net, &m.info.config, &px, W as usize, H as usize);
+    let a = detect(&m.net, &m.info.config, &px, W as usize, H as usize, None);
     let trained = tr.net.valid();
-    let b = detect(&trained, &tr.info.config, &px, W as usize, H as usize);
+    let b = detect(&trained, &tr.info.config, &px, W as usize, H as usize, None);
     assert_eq!(a.len(), b.len());
     for (p, q) in a.iter().zip(&b) {
         assert_eq!(

@@ -124,6 +124,17 @@ fn train_segment_resume_and_clear_errors() {
     let res: Vec<serde_json::Value> =
         serde_json::from_str(&std::fs::read_to_string(out.join("results.json")).unwrap()).unwrap();
     assert!(res.iter().all(|r| r["file_name"] == "000000.png"));
+    // `--objects` reaches segment (what it does: partseg-net's tests/only.rs).
+    let out3 = tmp.path().join("seg3");
+    let only = ["--objects", "l-connector", "--score", "0"];
+    ok(&[
+        &["segment", "--model", s(&model), s(&img), "--out", s(&out3)][..],
+        &only,
+    ]
+    .concat());
+    let res: Vec<serde_json::Value> =
+        serde_json::from_str(&std::fs::read_to_string(out3.join("results.json")).unwrap()).unwrap();
+    assert!(!res.is_empty());
 
     let out2 = tmp.path().join("seg2");
     let e = fails(&[
@@ -137,6 +148,17 @@ fn train_segment_resume_and_clear_errors() {
         s(&out2),
     ]);
     assert!(e.contains("--eps"), "{e}");
+    let e = fails(&[
+        "segment",
+        "--model",
+        s(&model),
+        s(&img),
+        "--objects",
+        "l-connector,nut",
+        "--out",
+        s(&out2),
+    ]);
+    assert!(e.contains("'nut'") && e.contains("(l-connector)"), "{e}");
     // A corrupt image: an error naming it, nothing written.
     let bad = tmp.path().join("bad.png");
     std::fs::write(&bad, b"not a png at all").unwrap();

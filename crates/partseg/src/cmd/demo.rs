@@ -72,7 +72,7 @@ pub fn run(args: Args) -> Result<()> {
         annotations: anns,
         categories: model.info.classes.clone(),
     };
-    let seg = segment(&model, &scene.image, &model.info.aggregate_params());
+    let seg = segment(&model, &scene.image, &model.info.aggregate_params(), None);
     let res = results(&seg.instances, 1, "scene.png");
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("{}: cannot create", args.out.display()))?;

@@ -37,6 +37,11 @@ pub struct Args {
     /// them as low-scoring instances.
     #[arg(long)]
     pub drop_unpaired: bool,
+    /// The objects the images may hold, by name (comma-separated; default:
+    /// all of the model's). For a bin of one kind of part: each part takes
+    /// the best of these classes instead of being lost to a look-alike.
+    #[arg(long, value_delimiter = ',')]
+    pub objects: Vec<String>,
 }
 
 /// The model's aggregation parameters, with the flags' overrides.
@@ -52,9 +57,32 @@ fn params(info: &ModelInfo, args: &Args) -> Result<Params> {
     Ok(p)
 }
 
+/// The class indices of the objects named by `--objects`; `None` for all.
+fn only(info: &ModelInfo, names: &[String]) -> Result<Option<Vec<usize>>> {
+    if names.is_empty() {
+        return Ok(None);
+    }
+    let known = || {
+        let v: Vec<&str> = info.classes.iter().map(|c| c.name.as_str()).collect();
+        v.join(", ")
+    };
+    names
+        .iter()
+        .map(|n| match info.classes.iter().position(|c| &c.name == n) {
+            Some(i) => Ok(i),
+            None => bail!(
+                "--objects: '{n}' is not an object of this model ({})",
+                known()
+            ),
+        })
+        .collect::<Result<Vec<_>>>()
+        .map(Some)
+}
+
 pub fn run(args: Args) -> Result<()> {
     let mut model = checkpoint::load(&args.model, &partseg_net::device())?;
     let params = params(&model.info, &args)?;
+    let only = only(&model.info, &args.objects)?;
     if let Some(t) = args.score {
         if !(0.0..=1.0).contains(&t) {
             bail!("--score must lie in [0, 1], not {t}");
@@ -72,7 +100,7 @@ pub fn run(args: Args) -> Result<()> {
     let mut all = Vec::new();
     let mut times = Vec::new();
     for (k, (path, img)) in args.images.iter().zip(&images).enumerate() {
-        let seg = segment(&model, img, &params);
+        let seg = segment(&model, img, &params, only.as_deref());
         let name = path
             .file_name()
             .map(|n| n.to_string_lossy().into_owned())
