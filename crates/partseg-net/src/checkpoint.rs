@@ -1,7 +1,8 @@
 //! Model files: a folder holding `model.json` (format name and version,
 //! the [`NetConfig`], the class names with their COCO category ids, the
 //! training step) and `weights.safetensors`; training checkpoints add
-//! `optimizer.bin` (Adam moments) so that `--resume` continues exactly.
+//! `optimizer.bin` (Adam moments) so that `--resume` continues exactly,
+//! and training with a validation set keeps its best model in `best/`.
 //! Every file is written atomically.
 
 use crate::config::NetConfig;
@@ -12,6 +13,7 @@ use burn::store::{ModuleSnapshot, SafetensorsStore};
 use burn::tensor::Device;
 use partseg_core::aggregate::Params;
 use partseg_core::coco::Category;
+use partseg_core::eval::ClassMetrics;
 use partseg_core::fsio;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -38,6 +40,9 @@ pub struct ModelInfo {
     pub class_parts: Vec<usize>,
     /// Training steps done.
     pub step: usize,
+    /// The validation set's class average at `step`, when training had one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub val: Option<ClassMetrics>,
 }
 
 impl ModelInfo {
@@ -49,6 +54,7 @@ impl ModelInfo {
             classes,
             class_parts,
             step: 0,
+            val: None,
         }
     }
 

@@ -97,6 +97,17 @@ pub struct RoiConfig {
     /// The sibling map divides the context square into this many cells a
     /// side ([`crate::siblings`]).
     pub corr_grid: usize,
+    /// Weight of the sibling map's BCE (summed over its cells, a mean over
+    /// the positives) in the training loss. At 1 this term was 3.3–5.0 of
+    /// a total loss of 5.8–8.0 late in a run (and 10 of 14 at first), so
+    /// it drove the shared features and, through gradient clipping, damped
+    /// the other heads. The README's 60-minute run, 1 against 0.25: val6
+    /// AP50 by step 2000 0.217 / 0.288, 4000 0.341 / 0.453, 7000 0.414 /
+    /// 0.493, end 0.523 / 0.585 (AP75 0.252 / 0.283, mIoU 0.549 / 0.570);
+    /// mean AP50 over the six one-object test sets 0.452 / 0.472 (handle
+    /// 0.416 → 0.493, valve 0.201 → 0.255, L-connector 0.593 → 0.576).
+    #[serde(default = "legacy_sibling_weight")]
+    pub sibling_weight: f64,
     /// A sibling-map peak at least this probable is a v. An inference
     /// setting (edit `model.json` to change it). Instance AP50 on the
     /// L-connector at ~900 steps: 0.17 at 0.5, 0.28 at 0.15, 0.30 at 0.08;
@@ -141,6 +152,11 @@ pub struct RoiConfig {
     /// of dense scenes (a wrench scene has ~250 visible parts); 500 with
     /// the proposal counts above (see [`RpnConfig::pre_nms_test`]).
     pub max_detections: usize,
+}
+
+/// [`RoiConfig::sibling_weight`] of models saved before the field.
+fn legacy_sibling_weight() -> f64 {
+    1.0
 }
 
 /// [`RoiConfig::pool_canonical`] of models saved before the field: the
@@ -195,6 +211,7 @@ impl NetConfig {
                 corr_context: 2.5,
                 corr_min_context: 256.0,
                 corr_grid: 12,
+                sibling_weight: 0.25,
                 sibling_thresh: 0.1,
                 mask_thresh: 0.4,
                 score_thresh: 0.2,

@@ -646,7 +646,8 @@ fn corr_losses(
     sum.add((lu + lv) * nb, |p| &mut p.offset);
     let cells = tensor(cells, [np, g * g], &device);
     sum.add(
-        bce_with_logits(out.sibling_logits, cells).sum() / np as f64 * nb,
+        bce_with_logits(out.sibling_logits, cells).sum() / np as f64
+            * (nb * cfg.roi.sibling_weight),
         |p| &mut p.siblings,
     );
 }

@@ -31,6 +31,10 @@ use std::path::Path;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
+/// The folder inside a training output that holds its best model by
+/// validation AP50.
+pub const BEST: &str = "best";
+
 /// How long and how to train.
 #[derive(Clone, Debug)]
 pub struct TrainOptions {
@@ -130,6 +134,9 @@ pub struct Trainer {
     pub info: ModelInfo,
     optim: ModuleOptimizer,
     opts: TrainOptions,
+    /// Validation AP50 of the model in `best/` (of the resumed folder's
+    /// at first).
+    best_ap50: Option<f64>,
 }
 
 impl Trainer {
@@ -144,6 +151,7 @@ impl Trainer {
             info,
             optim: optimizer(&opts),
             opts,
+            best_ap50: None,
         }
     }
 
@@ -152,11 +160,13 @@ impl Trainer {
         let device = device.clone().autodiff();
         let m = checkpoint::load(dir, &device)?;
         let optim = checkpoint::load_optimizer(dir, optimizer(&opts))?;
+        let best = checkpoint::load_info(&dir.join(BEST)).ok();
         Ok(Trainer {
             net: m.net,
             info: m.info,
             optim,
             opts,
+            best_ap50: best.and_then(|i| i.val).map(|v| v.ap50),
         })
     }
 
@@ -223,11 +233,33 @@ impl Trainer {
         Ok(())
     }
 
-    fn checkpoint(&self, val: Option<&ValSet>, out: &Path, obs: &mut dyn Observer) -> Result<()> {
-        if let Some(v) = val {
-            obs.validation(self.info.step, &validate(&self.net, &self.info, v)?);
+    /// Validates (when there is a set), saves `out`, and also `out/best`
+    /// when validation AP50 beats the best of this run and of the run it
+    /// resumes (or when `out` has no `best/` yet).
+    ///
+    /// Why: validation AP50 on 12 scenes moves by a few points between
+    /// checkpoints late in a run (0.545 at step 8000, 0.523 at the end of
+    /// the 8822-step run), and a user wants the better one.
+    fn checkpoint(
+        &mut self,
+        val: Option<&ValSet>,
+        out: &Path,
+        obs: &mut dyn Observer,
+    ) -> Result<()> {
+        let Some(v) = val else {
+            return self.save(out);
+        };
+        let s = validate(&self.net, &self.info, v)?;
+        obs.validation(self.info.step, &s);
+        self.info.val = Some(s.average);
+        self.save(out)?;
+        let best = out.join(BEST);
+        let better = self.best_ap50.is_none_or(|b| s.average.ap50 > b);
+        if better || !best.join("model.json").is_file() {
+            checkpoint::save(&best, &self.net.valid(), &self.info, None)?;
+            self.best_ap50 = Some(s.average.ap50);
         }
-        self.save(out)
+        Ok(())
     }
 }
 

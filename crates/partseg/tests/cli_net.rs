@@ -28,6 +28,10 @@ fn fails(args: &[&str]) -> String {
     err
 }
 
+fn read(p: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
+}
+
 fn s(p: &Path) -> &str {
     p.to_str().unwrap()
 }
@@ -87,9 +91,10 @@ fn train_segment_resume_and_clear_errors() {
         &["--steps", "3", "--val-every", "0", "--out", s(&model)],
     ]
     .concat());
-    let info: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(model.join("model.json")).unwrap()).unwrap();
+    let info = read(&model.join("model.json"));
     assert_eq!(info["step"], 3);
+    assert_eq!(read(&model.join("best/model.json")), info);
+    let first = info.clone();
     assert_eq!(info["format"], "partseg-model");
     assert_eq!(
         info["class_parts"],
@@ -111,9 +116,21 @@ fn train_segment_resume_and_clear_errors() {
         ],
     ]
     .concat());
-    let info: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(model.join("model.json")).unwrap()).unwrap();
+    let info = read(&model.join("model.json"));
     assert_eq!(info["step"], 5);
+    // best/ holds the better of the two validated models (a tie keeps the first).
+    let best = read(&model.join("best/model.json"));
+    let ap50 = |v: &serde_json::Value| v["val"]["AP50"].as_f64().unwrap();
+    let (want_step, want) = if ap50(&info) > ap50(&first) {
+        (5, ap50(&info))
+    } else {
+        (3, ap50(&first))
+    };
+    assert_eq!(
+        (best["step"].as_u64(), ap50(&best)),
+        (Some(want_step), want)
+    );
+    assert!(!model.join("best/optimizer.bin").exists());
 
     let img = data.join("images/000000.png");
     let stdout = ok(&["segment", "--model", s(&model), s(&img), "--out", s(&out)]);
@@ -201,7 +218,7 @@ fn train_segment_resume_and_clear_errors() {
 
 /// The README's main job with the model the repository ships: it must load
 /// (its format is this build's) and segment a fresh scene well above
-/// chance. At commit time the seed-42 scene scored AP50 0.49; the floor
+/// chance. At commit time the seed-42 scene scored AP50 0.84; the floor
 /// catches a broken model file or an inference change that ruins it.
 #[test]
 fn the_shipped_model_runs_the_demo_and_finds_the_objects() {

@@ -1,15 +1,16 @@
 //! `partseg train`: trains the part-aware network on a decoupled dataset
 //! (see `partseg_net::train`), with a progress bar showing the losses and
 //! the ETA, validation AP on `--val`, and a model folder written at every
-//! validation and at the end (`--resume` continues it).
+//! validation and at the end (`--resume` continues it), with the best
+//! model by validation AP50 in its `best/` folder.
 
 use anyhow::{bail, Result};
 use indicatif::{ProgressBar, ProgressStyle};
 use partseg_core::eval::Summary;
-use partseg_net::checkpoint::ModelInfo;
+use partseg_net::checkpoint::{load_info, ModelInfo};
 use partseg_net::config::NetConfig;
 use partseg_net::data::load_train_set;
-use partseg_net::train::{load_val_set, Observer, StepReport, TrainOptions, Trainer};
+use partseg_net::train::{load_val_set, Observer, StepReport, TrainOptions, Trainer, BEST};
 use std::path::PathBuf;
 use std::time::Duration;
 
@@ -170,5 +171,14 @@ pub fn run(args: Args) -> Result<()> {
     trainer.run(&set, val.as_ref(), &args.out, &mut obs)?;
     obs.bar.finish();
     println!("wrote {} (step {})", args.out.display(), trainer.info.step);
+    let best = args.out.join(BEST);
+    if let Some((info, v)) = load_info(&best).ok().and_then(|i| i.val.map(|v| (i, v))) {
+        println!(
+            "best by validation AP50: step {} (AP50 {:.3}) in {}",
+            info.step,
+            v.ap50,
+            best.display()
+        );
+    }
     Ok(())
 }
