@@ -163,7 +163,10 @@ pub fn load(dir: &Path, device: &Device) -> Result<Model> {
                 .unwrap_or_default()
         );
     }
-    Ok(Model { net, info })
+    Ok(Model {
+        net: net.flush_subnormals(),
+        info,
+    })
 }
 
 /// Loads the optimizer state saved beside a model, if any.

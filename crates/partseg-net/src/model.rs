@@ -3,7 +3,7 @@
 //! correlation on 7×7 features; part mask on 14×14 features).
 
 use crate::config::NetConfig;
-use burn::module::{Module, Param};
+use burn::module::{Module, ModuleMapper, Param};
 use burn::nn::conv::{Conv2d, Conv2dConfig, ConvTranspose2d, ConvTranspose2dConfig};
 use burn::nn::{GroupNorm, GroupNormConfig, Linear, LinearConfig, PaddingConfig2d};
 use burn::tensor::activation::relu;
@@ -367,6 +367,36 @@ impl PartNet {
             mask_head: MaskHead::new(c, device),
         }
     }
+
+    /// The same network with every subnormal parameter (|w| below f32's
+    /// smallest normal, 1.2e-38) set to zero: no output changes (such a
+    /// weight times any activation of this net is below half an ulp of
+    /// the sums it joins), but multiplies by subnormals take a microcode
+    /// assist on x86. Adam with weight decay walks dead weights down
+    /// through that range: 1 730 of the 802 816 weights of one model's
+    /// box-head fc1 made that head 2.7× slower (65 → 175 ms on 1 500 RoIs)
+    /// than on a model with fewer.
+    pub fn flush_subnormals(self) -> PartNet {
+        self.map(&mut FlushSubnormals)
+    }
+}
+
+struct FlushSubnormals;
+
+impl ModuleMapper for FlushSubnormals {
+    fn map_float<const D: usize>(&mut self, param: Param<Tensor<D>>) -> Param<Tensor<D>> {
+        param.map(|t| {
+            let grad = t.is_require_grad();
+            let tiny = t.clone().abs().lower_elem(f32::MIN_POSITIVE);
+            // A new leaf: the fill is not part of any graph.
+            let t = t.mask_fill(tiny, 0.0).detach();
+            if grad {
+                t.require_grad()
+            } else {
+                t
+            }
+        })
+    }
 }
 
 #[cfg(test)]
@@ -399,6 +429,21 @@ mod tests {
                 .dims(),
             [5, 28, 28]
         );
+    }
+
+    #[test]
+    fn subnormal_parameters_become_zero_and_others_stay() {
+        let values = [1e-40f32, -1e-39, 1.2e-38, -3e-38, 0.5, -2.0, 0.0];
+        let want = [0.0f32, 0.0, 1.2e-38, -3e-38, 0.5, -2.0, 0.0];
+        for device in [Device::flex(), Device::flex().autodiff()] {
+            let t = Tensor::<1>::from_floats(values, &device);
+            let grad = device.is_autodiff();
+            let p = Param::from_tensor(if grad { t.require_grad() } else { t });
+            let out = FlushSubnormals.map_float(p);
+            // A training net stays trainable (resume loads through here).
+            assert_eq!(out.val().is_require_grad(), grad);
+            assert_eq!(out.val().into_data().try_to_vec::<f32>().unwrap(), want);
+        }
     }
 
     #[test]
