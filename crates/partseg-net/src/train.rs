@@ -35,6 +35,13 @@ use std::time::{Duration, Instant};
 /// validation AP50.
 pub const BEST: &str = "best";
 
+/// Steps between flushes of the net's subnormal weights to zero
+/// ([`PartNet::flush_subnormals`]). Why: weight decay keeps walking dead
+/// weights into that range, and late in a run they slowed a step by a
+/// fifth: 100 steps resumed from the 9295-step model took 46–50 s as
+/// saved, 37–38 s flushed, with the same losses.
+const FLUSH_EVERY: usize = 10;
+
 /// How long and how to train.
 #[derive(Clone, Debug)]
 pub struct TrainOptions {
@@ -181,6 +188,9 @@ impl Trainer {
         let (grads, parts) = batch_gradients(&self.net, &self.info.config, batch, rng);
         self.net = self.optim.step(lr, self.net.clone(), grads);
         self.info.step += 1;
+        if self.info.step.is_multiple_of(FLUSH_EVERY) {
+            self.net = self.net.clone().flush_subnormals();
+        }
         (parts, lr)
     }
 
