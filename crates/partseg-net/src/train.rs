@@ -123,7 +123,7 @@ fn optimizer(o: &TrainOptions) -> ModuleOptimizer {
 /// Mask AP of `net` on `val` (instances after aggregation).
 pub fn validate(net: &PartNet, info: &ModelInfo, val: &ValSet) -> Result<Summary> {
     let model = Model {
-        net: net.valid().flush_subnormals(),
+        net: net.valid(),
         info: info.clone(),
     };
     let mut all = Vec::new();

@@ -1,11 +1,12 @@
 //! The tiny preset learns one synthetic scene of L-shaped objects (two
 //! rectangular parts each): the loss falls and, after aggregation, mask
 //! AP50 on that scene reaches 0.9 in 300 steps (under a minute on an idle
-//! 2-core CPU). Why 300: at 200 steps AP50 sat at 0.95–1.0 for most seeds,
+//! 2-core CPU). Why 300: at 200 steps AP50 was 0.95–1.0 across seeds here,
 //! but a CPU of another SIMD width (other rounding in the GEMMs, hence
-//! another trajectory) gave 0.894; at 300 it was 1.0 for seeds 0–8. Also: a saved model loads back and gives identical
-//! outputs, and a batch's gradients (one thread and graph per image) are
-//! the mean of each image's gradients on the net itself.
+//! another trajectory) gave 0.894; at 300 it was 1.0 for seeds 0–7. Also:
+//! a saved model loads back and gives identical outputs, and a batch's
+//! gradients (one thread and graph per image) are the mean of each
+//! image's gradients on the net itself.
 
 use burn::module::{Module, ModuleVisitor, Param};
 use burn::optim::GradientsParams;

@@ -138,9 +138,12 @@ fn train_segment_resume_and_clear_errors() {
     for f in ["results.json", "000000.ids.png", "000000.overlay.png"] {
         assert!(out.join(f).is_file(), "{f}");
     }
-    let res: Vec<serde_json::Value> =
-        serde_json::from_str(&std::fs::read_to_string(out.join("results.json")).unwrap()).unwrap();
-    assert!(res.iter().all(|r| r["file_name"] == "000000.png"));
+    let res = read(&out.join("results.json"));
+    assert!(res
+        .as_array()
+        .unwrap()
+        .iter()
+        .all(|r| r["file_name"] == "000000.png"));
     // `--objects` reaches segment (what it does: partseg-net's tests/only.rs).
     let out3 = tmp.path().join("seg3");
     let only = ["--objects", "l-connector", "--score", "0"];
@@ -149,9 +152,10 @@ fn train_segment_resume_and_clear_errors() {
         &only,
     ]
     .concat());
-    let res: Vec<serde_json::Value> =
-        serde_json::from_str(&std::fs::read_to_string(out3.join("results.json")).unwrap()).unwrap();
-    assert!(!res.is_empty());
+    assert!(!read(&out3.join("results.json"))
+        .as_array()
+        .unwrap()
+        .is_empty());
 
     let out2 = tmp.path().join("seg2");
     let e = fails(&[
