@@ -7,7 +7,9 @@
 //! It also prints the correlation errors of the detected parts that match
 //! a ground-truth part (mask IoU ≥ 0.5): how far the predicted complete
 //! centre φ̂ + u and each sibling's φ + v land from the truth, in pixels,
-//! and how often within the aggregation's ε = 20 px.
+//! and how often within the aggregation's ε = 20 px; and the share of each
+//! matched part's pixels that its mask frame leaves out (a mask cannot
+//! reach past its frame, [`partseg_net::detector::mask_box`]).
 //!
 //! Last, the instance AP of oracle grouping: each matched part joins the
 //! ground-truth object it matches, masks united and closed as `aggregate`
@@ -52,6 +54,7 @@ fn main() -> anyhow::Result<()> {
     let (mut res, mut oracle) = (Vec::new(), Vec::new());
     let (mut eu, mut ev, mut slots) = (Vec::new(), Vec::new(), [0usize; 3]);
     let mut vlen = Vec::new();
+    let mut cut = Vec::new();
     for info in &ds.coco.images {
         let parts: Vec<(Mask, &Part, &Annotation)> = ds
             .coco
@@ -77,17 +80,21 @@ fn main() -> anyhow::Result<()> {
             let m = paste(
                 &d.probs,
                 d.side,
-                &d.rbox,
+                &d.mask_box,
                 w,
                 h,
                 model.info.config.roi.mask_thresh,
             );
             let best = parts
                 .iter()
-                .map(|(g, p, a)| (g.iou(&m), p, a))
+                .map(|(g, p, a)| (g.iou(&m), (g, p), a))
                 .max_by(|a, b| a.0.total_cmp(&b.0));
-            if let (Some((iou, gt, obj)), Some(c)) = (best, m.centroid()) {
+            if let (Some((iou, (g_mask, gt), obj)), Some(c)) = (best, m.centroid()) {
                 if iou >= 0.5 {
+                    let ones = vec![1.0; d.side * d.side];
+                    let inside = paste(&ones, d.side, &d.mask_box, w, h, 0.5);
+                    let kept = g_mask.intersection_area(&inside) as f64;
+                    cut.push(1.0 - kept / g_mask.area().max(1) as f64);
                     let g = grouped
                         .entry(obj.id)
                         .or_insert_with(|| (Mask::empty(w, h), Vec::new(), obj.category_id));
@@ -155,6 +162,13 @@ fn main() -> anyhow::Result<()> {
             );
         }
     };
+    cut.sort_by(f64::total_cmp);
+    println!(
+        "ground-truth pixels outside the mask frame: mean {:.3}, p50 {:.3}, p90 {:.3}",
+        cut.iter().sum::<f64>() / cut.len().max(1) as f64,
+        cut.get(cut.len() / 2).unwrap_or(&0.0),
+        cut.get(cut.len() * 9 / 10).unwrap_or(&0.0)
+    );
     stat("complete centre (u)", &mut eu);
     stat("sibling centre (v)", &mut ev);
     stat("sibling distance |v| (for scale)", &mut vlen);

@@ -77,6 +77,18 @@ pub struct RoiConfig {
     pub pool_canonical: f64,
     /// RoIAlign output side for the mask head (the mask is twice this).
     pub mask_pool: usize,
+    /// The mask head's frame is the part box grown on every side by this
+    /// fraction of its √(wh) ([`crate::detector::mask_box`]): a mask
+    /// cannot reach past its frame, and the shipped model's detected boxes
+    /// (9295 steps, no margin) left out a mean 10% (median 6%, p90 26%) of
+    /// the pixels of the val6 parts they matched. A margin of 0.05 / 0.1 /
+    /// 0.15 would leave out 6.9 / 5.5 / 4.7% (medians 1.9 / 0.2 / 0%), while
+    /// a perfect 28×28 mask in the grown frame of the true box would lose
+    /// ≤ 0.01–0.02 of IoU on the bar-like parts and 0.03 on the valve's ring
+    /// (0.83 → 0.80 at 0.1; `--example mask_ceiling`). Models saved before
+    /// the field have none.
+    #[serde(default)]
+    pub mask_margin: f64,
     pub sampling: usize,
     pub fc_dim: usize,
     pub mask_convs: usize,
@@ -203,6 +215,7 @@ impl NetConfig {
                 box_pool: 7,
                 pool_canonical: 56.0,
                 mask_pool: 14,
+                mask_margin: 0.1,
                 sampling: 2,
                 fc_dim: 256,
                 mask_convs: 3,

@@ -97,7 +97,9 @@ pub struct PartDetection {
     pub class: usize,
     pub score: f64,
     pub rbox: RBox,
-    /// Mask probabilities on the `side × side` grid of `rbox`'s frame
+    /// The frame of the mask: `rbox` grown by the margin ([`mask_box`]).
+    pub mask_box: RBox,
+    /// Mask probabilities on the `side × side` grid of `mask_box`'s frame
     /// (paste with [`frame::paste`]).
     pub probs: Vec<f32>,
     pub side: usize,
@@ -459,9 +461,12 @@ pub fn train_loss(
             ctx_pooled.push(pool(&fb, &strides, cfg.roi.pool_canonical, &ctx, box_op));
         }
         let mask_rows = &t.positives[..t.positives.len().min(cfg.roi.mask_rois_per_image)];
-        let mboxes: Vec<RBox> = mask_rows.iter().map(|&(r, _)| t.boxes[r]).collect();
-        for &(r, g) in mask_rows {
-            mask_targets.extend(frame::mask_target(&im.parts[g].mask, &t.boxes[r], side));
+        let mboxes: Vec<RBox> = mask_rows
+            .iter()
+            .map(|&(r, _)| mask_box(cfg, &t.boxes[r]))
+            .collect();
+        for (&(_, g), mb) in mask_rows.iter().zip(&mboxes) {
+            mask_targets.extend(frame::mask_target(&im.parts[g].mask, mb, side));
             mask_classes.push(im.parts[g].class);
         }
         if !mboxes.is_empty() {
@@ -660,6 +665,14 @@ pub fn context_box(cfg: &NetConfig, b: &RBox) -> RBox {
     RBox::new(b.cx, b.cy, side, side, b.angle)
 }
 
+/// The frame of the mask head for part box `b`: `b` grown on every side by
+/// [`crate::config::RoiConfig::mask_margin`] · √(wh), so that a box a
+/// little short of its part does not cut the part's mask.
+pub fn mask_box(cfg: &NetConfig, b: &RBox) -> RBox {
+    let pad = 2.0 * cfg.roi.mask_margin * (b.w * b.h).sqrt();
+    RBox::new(b.cx, b.cy, b.w + pad, b.h + pad, b.angle)
+}
+
 impl PartNet {
     /// The device the parameters live on.
     pub fn box_head_device(&self) -> Device {
@@ -748,9 +761,10 @@ pub fn detect(
     };
     let classes: Vec<usize> = kept.iter().map(|&i| cands[i].1).collect();
     let ctx: Vec<RBox> = boxes.iter().map(|b| context_box(cfg, b)).collect();
+    let mboxes: Vec<RBox> = boxes.iter().map(|b| mask_box(cfg, b)).collect();
     // The mask and correlation heads side by side (see `mask_probs`).
     let (probs, (u, sib_p, sib_off)) = rayon::join(
-        || mask_probs(net, pool(&boxes, mask_op), &classes),
+        || mask_probs(net, pool(&mboxes, mask_op), &classes),
         || {
             let corr = net
                 .corr_head
@@ -780,6 +794,7 @@ pub fn detect(
                 class,
                 score,
                 rbox,
+                mask_box: mboxes[n],
                 probs: grid.to_vec(),
                 side,
                 u: frame::from_frame(&rbox, [u[n * 2] as f64, u[n * 2 + 1] as f64]),
@@ -900,6 +915,22 @@ mod tests {
         assert_eq!((c.w, c.h), (300.0, 300.0), "2.5 × the long side");
         let small = context_box(&cfg, &RBox::new(0.0, 0.0, 20.0, 10.0, -45.0));
         assert_eq!((small.w, small.h), (256.0, 256.0), "the minimum side");
+    }
+
+    #[test]
+    fn mask_frame_grows_every_side_by_the_margin() {
+        let mut cfg = NetConfig::preset("default", 1, 2).unwrap();
+        let b = RBox::new(100.0, 50.0, 60.0, 15.0, 30.0);
+        cfg.roi.mask_margin = 0.1;
+        let m = mask_box(&cfg, &b);
+        assert_eq!((m.cx, m.cy, m.angle), (100.0, 50.0, 30.0));
+        // √(60 · 15) = 30: 3 px more on each side.
+        assert!(
+            (m.w - 66.0).abs() < 1e-12 && (m.h - 21.0).abs() < 1e-12,
+            "{m:?}"
+        );
+        cfg.roi.mask_margin = 0.0;
+        assert_eq!(mask_box(&cfg, &b), b);
     }
 
     #[test]

@@ -48,7 +48,14 @@ pub fn segment(
     let mut kept = Vec::with_capacity(detections.len());
     let mut parts = Vec::with_capacity(detections.len());
     for d in detections {
-        let mask = frame::paste(&d.probs, d.side, &d.rbox, w as u32, h as u32, mask_thresh);
+        let mask = frame::paste(
+            &d.probs,
+            d.side,
+            &d.mask_box,
+            w as u32,
+            h as u32,
+            mask_thresh,
+        );
         // A detection whose mask comes out empty has no centre: dropped.
         let Some(c) = mask.centroid() else { continue };
         parts.push(PartPred {
