@@ -128,6 +128,9 @@ pub fn load_info(dir: &Path) -> Result<ModelInfo> {
     }
     let info: ModelInfo = serde_json::from_value(v)
         .with_context(|| format!("{}: malformed model description", path.display()))?;
+    info.config
+        .check()
+        .with_context(|| format!("{}: bad config", path.display()))?;
     if !info.class_parts.is_empty() && info.class_parts.len() != info.classes.len() {
         bail!(
             "{}: class_parts has {} entries for {} classes",

@@ -255,6 +255,105 @@ impl NetConfig {
         Ok(c)
     }
 
+    /// Sets the field at dotted path `key` (e.g. `roi.mask_pool`) to
+    /// `value`, read as JSON (a bare word is a string), for `train --set`:
+    /// any shape or sampling setting can be tried without a new preset.
+    /// The class count, part count and preset name come from the dataset
+    /// and the preset, so they cannot be set.
+    pub fn set(&mut self, key: &str, value: &str) -> anyhow::Result<()> {
+        if matches!(key, "num_classes" | "max_parts" | "preset") {
+            anyhow::bail!("{key} cannot be set: it comes from the dataset or the preset");
+        }
+        let mut tree = serde_json::to_value(&*self)?;
+        let mut slot = &mut tree;
+        for name in key.split('.') {
+            slot = slot
+                .as_object_mut()
+                .and_then(|o| o.get_mut(name))
+                .ok_or_else(|| anyhow::anyhow!("no setting '{key}' (see model.json's config)"))?;
+        }
+        *slot = serde_json::from_str(value).unwrap_or_else(|_| value.into());
+        let cfg: NetConfig =
+            serde_json::from_value(tree).map_err(|e| anyhow::anyhow!("{key}={value}: {e}"))?;
+        cfg.check()?;
+        *self = cfg;
+        Ok(())
+    }
+
+    /// Checks what the network's construction and the training loop rely
+    /// on, so that a bad `--set` or an edited `model.json` is an error
+    /// rather than a panic.
+    pub fn check(&self) -> anyhow::Result<()> {
+        use anyhow::ensure;
+        let g = self.norm_groups;
+        let mut chans = self.backbone_channels.to_vec();
+        chans.extend([self.fpn_channels, self.roi.mask_dim]);
+        ensure!(g >= 1, "norm_groups must be at least 1");
+        for c in chans {
+            ensure!(
+                c >= 1 && c.is_multiple_of(g.min(c)),
+                "channel count {c} is not a multiple of norm_groups {g}"
+            );
+        }
+        let a = &self.anchors;
+        ensure!(
+            a.sizes.len() == self.strides().len(),
+            "anchors.sizes needs one size per FPN level ({})",
+            self.strides().len()
+        );
+        ensure!(
+            !a.aspect_ratios.is_empty() && !a.angles.is_empty(),
+            "anchors need aspect ratios and angles"
+        );
+        let positive = a.sizes.iter().chain(&a.aspect_ratios).all(|&v| v > 0.0);
+        ensure!(positive, "anchor sizes and aspect ratios must be positive");
+        let r = &self.roi;
+        for (name, v) in [
+            ("roi.box_pool", r.box_pool),
+            ("roi.mask_pool", r.mask_pool),
+            ("roi.sampling", r.sampling),
+            ("roi.fc_dim", r.fc_dim),
+            ("roi.corr_grid", r.corr_grid),
+            ("roi.batch_per_image", r.batch_per_image),
+            ("rpn.batch_per_image", self.rpn.batch_per_image),
+        ] {
+            ensure!(v >= 1, "{name} must be at least 1");
+        }
+        for (name, v) in [
+            ("rpn.iou_high", self.rpn.iou_high),
+            ("rpn.iou_low", self.rpn.iou_low),
+            ("rpn.positive_fraction", self.rpn.positive_fraction),
+            ("rpn.nms", self.rpn.nms),
+            ("roi.iou_fg", r.iou_fg),
+            ("roi.positive_fraction", r.positive_fraction),
+            ("roi.sibling_thresh", r.sibling_thresh),
+            ("roi.mask_thresh", r.mask_thresh),
+            ("roi.score_thresh", r.score_thresh),
+            ("roi.nms", r.nms),
+        ] {
+            ensure!(
+                (0.0..=1.0).contains(&v),
+                "{name} must lie in [0, 1], not {v}"
+            );
+        }
+        for (name, v) in [
+            ("roi.mask_margin", r.mask_margin),
+            ("roi.sibling_weight", r.sibling_weight),
+            ("roi.aggregate_eps", r.aggregate_eps),
+            ("roi.corr_context", r.corr_context),
+            ("roi.corr_min_context", r.corr_min_context),
+            ("roi.pool_canonical", r.pool_canonical),
+        ] {
+            ensure!(v.is_finite() && v >= 0.0, "{name} must be ≥ 0, not {v}");
+        }
+        ensure!(
+            self.train_size >= 64 && self.train_size.is_multiple_of(16),
+            "train_size must be a multiple of 16, at least 64, not {}",
+            self.train_size
+        );
+        Ok(())
+    }
+
     /// The most v's a part gets (N_max − 1, at least one).
     pub fn max_vs(&self) -> usize {
         self.max_parts.saturating_sub(1).max(1)
@@ -263,5 +362,36 @@ impl NetConfig {
     /// Strides of the FPN levels.
     pub fn strides(&self) -> [f64; 3] {
         [4.0, 8.0, 16.0]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn set_changes_one_field_and_refuses_what_would_not_build() {
+        let mut c = NetConfig::preset("default", 6, 6).unwrap();
+        let base = c.clone();
+        c.set("roi.mask_pool", "28").unwrap();
+        c.set("backbone_channels", "[16, 32, 64, 128]").unwrap();
+        assert_eq!((c.roi.mask_pool, c.backbone_channels[3]), (28, 128));
+        assert_eq!(c.roi.box_pool, base.roi.box_pool);
+        for (key, value, says) in [
+            ("roi.mask_pol", "3", "no setting"),
+            ("roi", "3", "roi=3"),
+            ("roi.mask_pool", "-1", "roi.mask_pool=-1"),
+            ("roi.mask_pool", "0", "at least 1"),
+            ("roi.mask_thresh", "1.5", "[0, 1]"),
+            ("norm_groups", "5", "multiple of norm_groups"),
+            ("anchors.sizes", "[16, 32]", "one size per FPN level"),
+            ("train_size", "100", "multiple of 16"),
+            ("num_classes", "3", "cannot be set"),
+        ] {
+            let mut d = c.clone();
+            let e = d.set(key, value).unwrap_err().to_string();
+            assert!(e.contains(says), "{key}={value}: {e}");
+            assert_eq!(d, c, "a refused setting changes nothing");
+        }
     }
 }

@@ -70,7 +70,16 @@ fn train_segment_resume_and_clear_errors() {
     assert!(e.contains("decouple"), "{e}");
     ok(&["decouple", "--data", s(&data)]);
     // Nonsense flags are refused before any work.
-    for (flag, value) in [("--steps", "0"), ("--batch", "0"), ("--minutes", "0")] {
+    for (flag, value) in [
+        ("--steps", "0"),
+        ("--batch", "0"),
+        ("--minutes", "0"),
+        ("--crop", "100"),
+        ("--set", "roi.mask_pol=3"),
+        ("--set", "roi.mask_pool"),
+        ("--set", "roi.mask_pool=0"),
+        ("--set", "roi.mask_pool=big"),
+    ] {
         let e = fails(&["train", "--data", s(&data), flag, value, "--out", s(&model)]);
         assert!(e.contains(flag), "{e}");
         assert!(!model.exists());
@@ -88,11 +97,21 @@ fn train_segment_resume_and_clear_errors() {
     ];
     ok(&[
         &train[..],
-        &["--steps", "3", "--val-every", "0", "--out", s(&model)],
+        &[
+            "--steps",
+            "3",
+            "--val-every",
+            "0",
+            "--set",
+            "roi.mask_margin=0.05",
+            "--out",
+            s(&model),
+        ],
     ]
     .concat());
     let info = read(&model.join("model.json"));
     assert_eq!(info["step"], 3);
+    assert_eq!(info["config"]["roi"]["mask_margin"], 0.05, "--set is kept");
     assert_eq!(read(&model.join("best/model.json")), info);
     let first = info.clone();
     assert_eq!(info["format"], "partseg-model");
@@ -213,6 +232,16 @@ fn train_segment_resume_and_clear_errors() {
     let e = fails(&["segment", "--model", s(&fake), s(&img), "--out", s(&out2)]);
     assert!(e.contains("class_parts has 2 entries for 1 classes"), "{e}");
     info["class_parts"] = serde_json::json!([2]);
+    // An edited inference setting out of range.
+    let thresh = info["config"]["roi"]["mask_thresh"].clone();
+    info["config"]["roi"]["mask_thresh"] = 4.into();
+    std::fs::write(fake.join("model.json"), info.to_string()).unwrap();
+    let e = fails(&["segment", "--model", s(&fake), s(&img), "--out", s(&out2)]);
+    assert!(
+        e.contains("bad config") && e.contains("roi.mask_thresh"),
+        "{e}"
+    );
+    info["config"]["roi"]["mask_thresh"] = thresh;
     std::fs::write(fake.join("model.json"), info.to_string()).unwrap();
     std::fs::write(fake.join("weights.safetensors"), b"garbage").unwrap();
     let e = fails(&["segment", "--model", s(&fake), s(&img), "--out", s(&out2)]);

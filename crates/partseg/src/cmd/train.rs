@@ -46,6 +46,11 @@ pub struct Args {
     /// Side of the square training crops (default: the preset's).
     #[arg(long)]
     pub crop: Option<usize>,
+    /// Change one setting of the preset, KEY=VALUE with KEY a dotted path
+    /// of model.json's `config` (e.g. roi.mask_pool=28); repeatable. Not
+    /// with --resume: a model keeps its shape.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
     /// Output model folder.
@@ -124,6 +129,9 @@ pub fn run(args: Args) -> Result<()> {
         seed: args.seed,
         ..TrainOptions::default()
     };
+    if args.resume.is_some() && !args.set.is_empty() {
+        bail!("--set changes a new model's settings; a resumed model keeps its own");
+    }
     let device = partseg_net::device();
     let mut trainer = match &args.resume {
         Some(dir) => {
@@ -139,10 +147,15 @@ pub fn run(args: Args) -> Result<()> {
         None => {
             let mut cfg = NetConfig::preset(&args.preset, set.classes.len(), set.max_parts())?;
             if let Some(c) = args.crop {
-                if c < 64 || c % 16 != 0 {
-                    bail!("--crop must be a multiple of 16, at least 64, not {c}");
-                }
-                cfg.train_size = c;
+                cfg.set("train_size", &c.to_string())
+                    .map_err(|e| anyhow::anyhow!("--crop {c}: {e}"))?;
+            }
+            for kv in &args.set {
+                let (k, v) = kv
+                    .split_once('=')
+                    .ok_or_else(|| anyhow::anyhow!("--set {kv}: expected KEY=VALUE"))?;
+                cfg.set(k.trim(), v.trim())
+                    .map_err(|e| anyhow::anyhow!("--set {kv}: {e}"))?;
             }
             Trainer::new(
                 ModelInfo::new(cfg, set.classes.clone(), set.class_parts.clone()),
