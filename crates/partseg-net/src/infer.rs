@@ -1,5 +1,5 @@
 //! Segmenting an image with a trained model: detection → part masks pasted
-//! into the image (threshold 0.5) → bidirectional aggregation
+//! into the image (the model's `roi.mask_thresh`) → bidirectional aggregation
 //! ([`partseg_core::aggregate::bidirectional`]) → instances, with the time
 //! spent in each stage.
 
