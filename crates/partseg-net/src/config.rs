@@ -80,13 +80,17 @@ pub struct RoiConfig {
     /// The mask head's frame is the part box grown on every side by this
     /// fraction of its √(wh) ([`crate::detector::mask_box`]): a mask
     /// cannot reach past its frame, and the shipped model's detected boxes
-    /// (9295 steps, no margin) left out a mean 10% (median 6%, p90 26%) of
-    /// the pixels of the val6 parts they matched. A margin of 0.05 / 0.1 /
-    /// 0.15 would leave out 6.9 / 5.5 / 4.7% (medians 1.9 / 0.2 / 0%), while
-    /// a perfect 28×28 mask in the grown frame of the true box would lose
-    /// ≤ 0.01–0.02 of IoU on the bar-like parts and 0.03 on the valve's ring
-    /// (0.83 → 0.80 at 0.1; `--example mask_ceiling`). Models saved before
-    /// the field have none.
+    /// (no margin) left out a mean 10% (median 6%, p90 26%) of the pixels
+    /// of the val6 parts they matched; at 0.1 a perfect 28×28 mask on the
+    /// true box loses 0.01–0.02 of IoU on the bar-like parts and 0.03 on
+    /// the valve's ring (`--example mask_ceiling`). Trained at 0.1 by the
+    /// README's 60-minute run (9464 steps), the boxes left out 5.5%
+    /// (median 0), but part-level mask AP75 / mIoU stayed 0.319 / 0.548
+    /// (0.318 / 0.554 without), val6 AP50 / AP75 / mIoU 0.582 / 0.291 /
+    /// 0.568 (0.585 / 0.283 / 0.570) and the mean AP50 over the six
+    /// one-object test sets 0.455 (0.472): the mask head's own errors
+    /// dominate, so the presets keep 0 (`train --set roi.mask_margin=0.1`
+    /// to try it). Models saved before the field have none.
     #[serde(default)]
     pub mask_margin: f64,
     pub sampling: usize,
@@ -215,7 +219,7 @@ impl NetConfig {
                 box_pool: 7,
                 pool_canonical: 56.0,
                 mask_pool: 14,
-                mask_margin: 0.1,
+                mask_margin: 0.0,
                 sampling: 2,
                 fc_dim: 256,
                 mask_convs: 3,
