@@ -84,6 +84,18 @@ fn train_segment_resume_and_clear_errors() {
         assert!(e.contains(flag), "{e}");
         assert!(!model.exists());
     }
+    let e = fails(&[
+        "train",
+        "--data",
+        s(&data),
+        "--resume",
+        s(&model),
+        "--set",
+        "roi.nms=0.5",
+        "--out",
+        s(&model),
+    ]);
+    assert!(e.contains("--set") && e.contains("resumed"), "{e}");
     let train = [
         "train",
         "--data",

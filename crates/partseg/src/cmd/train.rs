@@ -115,6 +115,9 @@ pub fn run(args: Args) -> Result<()> {
             bail!("--minutes must be a positive number, not {m}");
         }
     }
+    if args.resume.is_some() && !args.set.is_empty() {
+        bail!("--set changes a new model's settings; a resumed model keeps its own");
+    }
     let set = load_train_set(&args.data)?;
     if set.scenes.is_empty() {
         bail!("{}: the dataset has no images", args.data.display());
@@ -129,9 +132,6 @@ pub fn run(args: Args) -> Result<()> {
         seed: args.seed,
         ..TrainOptions::default()
     };
-    if args.resume.is_some() && !args.set.is_empty() {
-        bail!("--set changes a new model's settings; a resumed model keeps its own");
-    }
     let device = partseg_net::device();
     let mut trainer = match &args.resume {
         Some(dir) => {
