@@ -93,6 +93,15 @@ pub struct RoiConfig {
     /// to try it). Models saved before the field have none.
     #[serde(default)]
     pub mask_margin: f64,
+    /// The mask head also reads the stride-2 backbone stage, pooled on
+    /// the mask frame at the mask's own resolution and joined to the
+    /// upsampled head features by a 1×1 layer ([`crate::model::MaskHead`]):
+    /// the FPN's finest map has stride 4, coarse for a valve's 4-px ring
+    /// or a 6-px shaft, and a 1×1 join costs a sixth of the head's
+    /// multiplies where a 3×3 one would more than double them. Models
+    /// saved before the field have none.
+    #[serde(default)]
+    pub mask_fine: bool,
     pub sampling: usize,
     pub fc_dim: usize,
     pub mask_convs: usize,
@@ -220,6 +229,7 @@ impl NetConfig {
                 pool_canonical: 56.0,
                 mask_pool: 14,
                 mask_margin: 0.0,
+                mask_fine: false,
                 sampling: 2,
                 fc_dim: 256,
                 mask_convs: 3,

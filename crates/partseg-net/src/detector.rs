@@ -20,7 +20,7 @@ use crate::config::{NetConfig, ROI_BOX_WEIGHTS, RPN_BOX_WEIGHTS};
 use crate::frame;
 use crate::losses::{bce_with_logits, cross_entropy, smooth_l1};
 use crate::matcher::{match_boxes, sample, Label};
-use crate::model::PartNet;
+use crate::model::{PartNet, FINE_STRIDE};
 use crate::proposals::{deltas_at, proposals_of};
 use crate::roi_align::{CpuMap, RoiAlignRotated};
 use crate::siblings;
@@ -412,7 +412,7 @@ pub fn train_loss(
     rng: &mut impl Rng,
 ) -> (Tensor<1>, LossParts) {
     let device = net.box_head_device();
-    let feats = net.backbone.forward(batch_tensor(images, &device));
+    let (feats, fine) = net.backbone.forward_fine(batch_tensor(images, &device));
     let rpn = net.rpn.forward(&feats);
     let cpu = rpn_to_cpu(cfg, &feats, &rpn);
     let anchors: Vec<RBox> = cpu.anchors.concat();
@@ -433,7 +433,7 @@ pub fn train_loss(
     let side = 2 * cfg.roi.mask_pool;
     let (mut box_pooled, mut mask_pooled, mut targets, mut mask_targets) =
         (vec![], vec![], vec![], vec![]);
-    let mut ctx_pooled = vec![];
+    let (mut ctx_pooled, mut fine_pooled) = (vec![], vec![]);
     let mut mask_classes = vec![];
     for (b, im) in images.iter().enumerate() {
         rpn_loss(&mut sum, cfg, &rpn, b, &anchors, im, rng);
@@ -477,6 +477,10 @@ pub fn train_loss(
                 &mboxes,
                 mask_op,
             ));
+            if cfg.roi.mask_fine {
+                let map = fine.clone().narrow(0, b, 1);
+                fine_pooled.push(pool(&[map], &[FINE_STRIDE], 1.0, &mboxes, fine_op(cfg)));
+            }
         }
         targets.push(t);
     }
@@ -493,9 +497,10 @@ pub fn train_loss(
         }
     }
     if !mask_pooled.is_empty() {
+        let fine = (!fine_pooled.is_empty()).then(|| Tensor::cat(fine_pooled, 0));
         let logits = net
             .mask_head
-            .forward(Tensor::cat(mask_pooled, 0), &mask_classes);
+            .forward(Tensor::cat(mask_pooled, 0), fine, &mask_classes);
         let [m, s, _] = logits.dims();
         let tgt: Vec<f32> = mask_targets.iter().map(|&v: &u8| v as f32).collect();
         let l = bce_with_logits(logits, tensor(tgt, [m, s, s], &device)).mean();
@@ -665,6 +670,16 @@ pub fn context_box(cfg: &NetConfig, b: &RBox) -> RBox {
     RBox::new(b.cx, b.cy, side, side, b.angle)
 }
 
+/// The pooling of the first backbone stage for a `mask_fine` head: one
+/// bilinear sample per cell of the mask's grid, whose cells (1–3 px on the
+/// catalog's parts) are about the stage's 2-px stride.
+fn fine_op(cfg: &NetConfig) -> RoiAlignRotated {
+    RoiAlignRotated {
+        size: 2 * cfg.roi.mask_pool,
+        sampling: 1,
+    }
+}
+
 /// The frame of the mask head for part box `b`: `b` grown on every side by
 /// [`crate::config::RoiConfig::mask_margin`] · √(wh), so that a box a
 /// little short of its part does not cut the part's mask.
@@ -705,13 +720,16 @@ pub fn detect(
     for y in 0..height {
         padded[y * pw..y * pw + width].copy_from_slice(&pixels[y * width..(y + 1) * width]);
     }
-    let feats = net
+    let (feats, fine) = net
         .backbone
-        .forward(tensor(padded, [1, 1, ph, pw], &device));
-    // Proposals and the CPU copies of the FPN maps side by side.
-    let (props, maps) = rayon::join(
+        .forward_fine(tensor(padded, [1, 1, ph, pw], &device));
+    // Proposals and the CPU copies of the feature maps side by side.
+    let (props, (maps, fine)) = rayon::join(
         || RpnLazy::new(net, &feats).proposals(cfg),
-        || feats.iter().map(CpuMap::new).collect::<Vec<CpuMap>>(),
+        || {
+            let maps: Vec<CpuMap> = feats.iter().map(CpuMap::new).collect();
+            (maps, cfg.roi.mask_fine.then(|| CpuMap::new(&fine)))
+        },
     );
     if props.is_empty() {
         return Vec::new();
@@ -764,7 +782,13 @@ pub fn detect(
     let mboxes: Vec<RBox> = boxes.iter().map(|b| mask_box(cfg, b)).collect();
     // The mask and correlation heads side by side (see `mask_probs`).
     let (probs, (u, sib_p, sib_off)) = rayon::join(
-        || mask_probs(net, pool(&mboxes, mask_op), &classes),
+        || {
+            let fine = fine.map(|m| {
+                let op = fine_op(cfg);
+                pool_cpu(&[m], &[FINE_STRIDE], 1.0, &mboxes, op, &device)
+            });
+            mask_probs(net, pool(&mboxes, mask_op), fine, &classes)
+        },
         || {
             let corr = net
                 .corr_head
@@ -809,18 +833,24 @@ pub fn detect(
 /// forward of these small convolutions keeps about one core of two busy
 /// (mask head 68 → 49 ms for 120 RoIs). GroupNorm works per RoI, so the
 /// halves give the values of one batch.
-fn mask_probs(net: &PartNet, pooled: Tensor<4>, classes: &[usize]) -> Vec<f32> {
+fn mask_probs(
+    net: &PartNet,
+    pooled: Tensor<4>,
+    fine: Option<Tensor<4>>,
+    classes: &[usize],
+) -> Vec<f32> {
     let n = pooled.dims()[0];
-    let forward = |x: Tensor<4>, c: &[usize]| floats(sigmoid(net.mask_head.forward(x, c)));
+    let forward = |x: Tensor<4>, f: Option<Tensor<4>>, c: &[usize]| {
+        floats(sigmoid(net.mask_head.forward(x, f, c)))
+    };
     if n < 2 {
-        return forward(pooled, classes);
+        return forward(pooled, fine, classes);
     }
-    let (a, b) = (
-        pooled.clone().narrow(0, 0, n / 2),
-        pooled.narrow(0, n / 2, n - n / 2),
-    );
+    let halves = |t: Tensor<4>| (t.clone().narrow(0, 0, n / 2), t.narrow(0, n / 2, n - n / 2));
+    let (a, b) = halves(pooled);
+    let (fa, fb) = fine.map(halves).unzip();
     let (ca, cb) = classes.split_at(n / 2);
-    let (pa, pb) = rayon::join(|| forward(a, ca), || forward(b, cb));
+    let (pa, pb) = rayon::join(|| forward(a, fa, ca), || forward(b, fb, cb));
     [pa, pb].concat()
 }
 
@@ -832,16 +862,22 @@ mod tests {
     #[test]
     fn mask_halves_side_by_side_give_the_values_of_one_batch() {
         let d = Device::flex();
-        let cfg = NetConfig::preset("tiny", 2, 3).unwrap();
-        let net = PartNet::new(&cfg, &d);
-        let pooled: Tensor<4> = Tensor::random(
-            [5, cfg.fpn_channels, 14, 14],
-            burn::tensor::Distribution::Normal(0.0, 1.0),
-            &d,
-        );
-        let classes = [0, 1, 1, 0, 1];
-        let one = floats(sigmoid(net.mask_head.forward(pooled.clone(), &classes)));
-        assert_eq!(mask_probs(&net, pooled, &classes), one);
+        let normal = |dims: [usize; 4]| {
+            Tensor::random(dims, burn::tensor::Distribution::Normal(0.0, 1.0), &d)
+        };
+        for mask_fine in [false, true] {
+            let mut cfg = NetConfig::preset("tiny", 2, 3).unwrap();
+            cfg.roi.mask_fine = mask_fine;
+            let net = PartNet::new(&cfg, &d);
+            let pooled = normal([5, cfg.fpn_channels, 14, 14]);
+            let fine = mask_fine.then(|| normal([5, cfg.backbone_channels[0], 28, 28]));
+            let classes = [0, 1, 1, 0, 1];
+            let one = net
+                .mask_head
+                .forward(pooled.clone(), fine.clone(), &classes);
+            let got = mask_probs(&net, pooled, fine, &classes);
+            assert_eq!(got, floats(sigmoid(one)));
+        }
     }
 
     #[test]

@@ -79,6 +79,13 @@ impl Backbone {
     /// `[B, 1, H, W]` → FPN maps at strides 4, 8, 16 (`[B, F, H/s, W/s]`);
     /// H and W must be multiples of 16.
     pub fn forward(&self, x: Tensor<4>) -> Vec<Tensor<4>> {
+        self.forward_fine(x).0
+    }
+
+    /// The FPN maps and the first stage's output (stride [`FINE_STRIDE`],
+    /// `[B, backbone_channels[0], H/2, W/2]`), which
+    /// [`crate::config::RoiConfig::mask_fine`] feeds to the mask head.
+    pub fn forward_fine(&self, x: Tensor<4>) -> (Vec<Tensor<4>>, Tensor<4>) {
         let mut feats = Vec::new();
         let mut x = x;
         for stage in &self.stages {
@@ -106,9 +113,12 @@ impl Backbone {
             top = Some(merged);
         }
         out.reverse();
-        out
+        (out, feats.swap_remove(0))
     }
 }
+
+/// Stride of the backbone's first stage.
+pub const FINE_STRIDE: f64 = 2.0;
 
 /// Shared 3×3 conv, then per-anchor objectness logits and box deltas.
 #[derive(Module, Debug)]
@@ -295,10 +305,14 @@ impl CorrHead {
 
 /// ConvGn × n on 14×14, a 2× transposed conv to 28×28, one logit per cell
 /// and class (the part mask in the RoI frame, read from the RoI's class).
+/// With [`crate::config::RoiConfig::mask_fine`], the 28×28 map is joined
+/// with the first backbone stage pooled at 28×28 by a 1×1 conv and ReLU
+/// before the logits.
 #[derive(Module, Debug)]
 pub struct MaskHead {
     convs: Vec<ConvGn>,
     up: ConvTranspose2d,
+    fine: Option<Conv2d>,
     out: Conv2d,
 }
 
@@ -318,6 +332,10 @@ impl MaskHead {
             up: ConvTranspose2dConfig::new([cin, d], [2, 2])
                 .with_stride([2, 2])
                 .init(device),
+            fine: c
+                .roi
+                .mask_fine
+                .then(|| conv(d + c.backbone_channels[0], d, 1, device)),
             out: conv(d, c.num_classes, 1, device),
         }
     }
@@ -326,13 +344,25 @@ impl MaskHead {
     /// output channel of its class `classes[r]`. Per-class masks, as Mask
     /// R-CNN's: one class-agnostic map made valve rings (a ring with
     /// spokes) share their last layer with five bar-like classes, and the
-    /// valves' masks came out as fragments.
-    pub fn forward(&self, pooled: Tensor<4>, classes: &[usize]) -> Tensor<3> {
+    /// valves' masks came out as fragments. `fine`: the first backbone
+    /// stage pooled at `[R, C0, 2P, 2P]`, which a head with `mask_fine`
+    /// needs and one without ignores.
+    pub fn forward(
+        &self,
+        pooled: Tensor<4>,
+        fine: Option<Tensor<4>>,
+        classes: &[usize],
+    ) -> Tensor<3> {
         let mut x = pooled;
         for l in &self.convs {
             x = l.forward(x);
         }
-        let x = self.out.forward(relu(self.up.forward(x)));
+        let mut x = relu(self.up.forward(x));
+        if let Some(join) = &self.fine {
+            let fine = fine.expect("a mask_fine head gets the fine map");
+            x = relu(join.forward(Tensor::cat(vec![x, fine], 1)));
+        }
+        let x = self.out.forward(x);
         let [r, nc, h, w] = x.dims();
         let device = x.device();
         let mut one_hot = vec![0.0f32; r * nc];
@@ -425,9 +455,37 @@ mod tests {
         assert_eq!(corr.sibling_offsets.dims(), [5, 64, 2]);
         assert_eq!(
             net.mask_head
-                .forward(Tensor::zeros([5, 32, 14, 14], &d), &[0, 1, 2, 0, 1])
+                .forward(Tensor::zeros([5, 32, 14, 14], &d), None, &[0, 1, 2, 0, 1])
                 .dims(),
             [5, 28, 28]
+        );
+    }
+
+    #[test]
+    fn a_fine_mask_head_reads_the_first_stage() {
+        let d = Device::flex();
+        let mut c = NetConfig::preset("tiny", 2, 3).unwrap();
+        c.roi.mask_fine = true;
+        let net = PartNet::new(&c, &d);
+        let (fpn, fine) = net.backbone.forward_fine(Tensor::zeros([2, 1, 64, 96], &d));
+        assert_eq!(fpn.len(), 3);
+        assert_eq!(fine.dims(), [2, c.backbone_channels[0], 32, 48]);
+        let normal = |dims: [usize; 4]| {
+            Tensor::random(dims, burn::tensor::Distribution::Normal(0.0, 1.0), &d)
+        };
+        let pooled = normal([4, 32, 14, 14]);
+        let fine = normal([4, c.backbone_channels[0], 28, 28]);
+        let masks = |f: Tensor<4>| {
+            let t = net
+                .mask_head
+                .forward(pooled.clone(), Some(f), &[0, 1, 1, 0]);
+            assert_eq!(t.dims(), [4, 28, 28]);
+            t.into_data().try_to_vec::<f32>().unwrap()
+        };
+        assert_ne!(
+            masks(fine.clone()),
+            masks(fine * 0.0),
+            "the fine map counts"
         );
     }
 
@@ -457,7 +515,7 @@ mod tests {
             &d,
         );
         let rows = |classes: &[usize]| -> Vec<Vec<f32>> {
-            let t = head.forward(pooled.clone(), classes);
+            let t = head.forward(pooled.clone(), None, classes);
             (0..3)
                 .map(|i| {
                     t.clone()

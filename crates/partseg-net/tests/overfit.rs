@@ -6,7 +6,8 @@
 //! another trajectory) gave 0.894; at 300 it was 1.0 for seeds 0–7. Also:
 //! a saved model loads back and gives identical outputs, and a batch's
 //! gradients (one thread and graph per image) are the mean of each
-//! image's gradients on the net itself.
+//! image's gradients on the net itself. The `mask_fine` variant of the
+//! mask head trains, saves and loads.
 
 use burn::module::{Module, ModuleVisitor, Param};
 use burn::optim::GradientsParams;
@@ -166,13 +167,20 @@ fn tiny_preset_overfits_one_scene_and_round_trips() {
     );
     assert!(s.average.ap50 >= 0.9, "AP50 {}", s.average.ap50);
 
-    // The saved folder loads back and gives identical outputs.
-    let m = checkpoint::load(&out, &device).unwrap();
+    assert_loads_back_identical(&tr, &out, &sc);
+}
+
+/// The model saved in `out` by `tr` loads back and detects exactly what
+/// the trained net does on `sc`.
+fn assert_loads_back_identical(tr: &Trainer, out: &std::path::Path, sc: &Scene) {
+    let m = checkpoint::load(out, &Device::flex()).unwrap();
     assert_eq!(m.info.step, tr.info.step);
+    assert_eq!(m.info.config, tr.info.config);
     let px: Vec<f32> = sc.image.as_raw().iter().map(|&v| normalise(v)).collect();
     let a = detect(&m.net, &m.info.config, &px, W as usize, H as usize, None);
     let trained = tr.net.valid();
     let b = detect(&trained, &tr.info.config, &px, W as usize, H as usize, None);
+    assert!(!a.is_empty());
     assert_eq!(a.len(), b.len());
     for (p, q) in a.iter().zip(&b) {
         assert_eq!(
@@ -180,6 +188,57 @@ fn tiny_preset_overfits_one_scene_and_round_trips() {
             (q.class, q.rbox, &q.probs, &q.u, &q.v)
         );
         assert_eq!(p.score, q.score);
+    }
+}
+
+/// `roi.mask_fine` (the mask head also reads the first backbone stage):
+/// every parameter, the join's too, gets a gradient, and the model trains,
+/// saves and loads back with the same outputs.
+#[test]
+fn a_fine_mask_head_trains_and_round_trips() {
+    let (sc, _) = scene();
+    let mut cfg = NetConfig::preset("tiny", 1, 2).unwrap();
+    cfg.train_size = 96;
+    cfg.roi.mask_fine = true;
+    // A barely trained head's parts are kept, so there are masks to compare.
+    cfg.roi.score_thresh = 0.0;
+    let device = Device::flex();
+    let net = PartNet::new(&cfg, &Device::flex().autodiff());
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+    let batch: Vec<_> = (0..2).map(|_| augment(&sc, 96, &mut rng)).collect();
+    let (grads, _) = batch_gradients(&net, &cfg, &batch, &mut rng);
+    let mut missing = Missing(&grads, 0, 0);
+    net.visit(&mut missing);
+    assert_eq!(missing.1, 0, "of {} parameters", missing.2);
+
+    let info = ModelInfo::new(cfg, vec![category()], vec![2]);
+    let opts = TrainOptions {
+        steps: 20,
+        time_limit: None,
+        warmup: 5,
+        val_every: 0,
+        ..TrainOptions::default()
+    };
+    let mut tr = Trainer::new(info, opts, &device);
+    let set = TrainSet {
+        scenes: vec![sc.clone()],
+        classes: vec![category()],
+        class_parts: vec![2],
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("model");
+    tr.run(&set, None, &out, &mut Log(Vec::new())).unwrap();
+    assert_loads_back_identical(&tr, &out, &sc);
+}
+
+/// Counts the parameters without a gradient in a set, and all of them.
+struct Missing<'a>(&'a GradientsParams, usize, usize);
+impl ModuleVisitor for Missing<'_> {
+    fn visit_float<const D: usize>(&mut self, p: &Param<burn::tensor::Tensor<D>>) {
+        self.2 += 1;
+        if self.0.get::<D>(p.id).is_none() {
+            self.1 += 1;
+        }
     }
 }
 
