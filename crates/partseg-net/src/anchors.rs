@@ -19,6 +19,7 @@ use partseg_core::rbox::RBox;
 
 /// Which anchors a level carries.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct AnchorSpec {
     /// Side of the square anchor (√area), pixels, per level.
     pub sizes: Vec<f64>,

@@ -154,11 +154,15 @@ pub fn load(dir: &Path, device: &Device) -> Result<Model> {
     let res = net
         .load_from(&mut store)
         .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
-    if !res.errors.is_empty() || !res.missing.is_empty() {
+    // Unused tensors too: a head that model.json does not describe (say,
+    // the `mask_fine` join read by a partseg that ignores the setting)
+    // would otherwise be dropped without a word.
+    if !res.errors.is_empty() || !res.missing.is_empty() || !res.unused.is_empty() {
         bail!(
-            "{}: weights do not fit the network of model.json ({} missing, {} errors{})",
+            "{}: weights do not fit the network of model.json ({} missing, {} unused, {} errors{})",
             path.display(),
             res.missing.len(),
+            res.unused.len(),
             res.errors.len(),
             res.errors
                 .first()

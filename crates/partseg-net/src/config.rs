@@ -5,8 +5,11 @@ use crate::anchors::AnchorSpec;
 use serde::{Deserialize, Serialize};
 
 /// Everything that fixes the network's shape and its training/inference
-/// sampling. Sizes are pixels, angles degrees.
+/// sampling. Sizes are pixels, angles degrees. A setting this partseg does
+/// not know is an error, not ignored: a model of a later partseg with, say,
+/// a new head must not load with the head silently left out.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct NetConfig {
     /// Preset name this config started from.
     pub preset: String,
@@ -30,6 +33,7 @@ pub struct NetConfig {
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct RpnConfig {
     pub iou_high: f64,
     pub iou_low: f64,
@@ -59,6 +63,7 @@ pub struct RpnConfig {
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct RoiConfig {
     pub iou_fg: f64,
     pub batch_per_image: usize,

@@ -229,6 +229,24 @@ fn a_fine_mask_head_trains_and_round_trips() {
     let out = dir.path().join("model");
     tr.run(&set, None, &out, &mut Log(Vec::new())).unwrap();
     assert_loads_back_identical(&tr, &out, &sc);
+
+    // model.json edited to describe another head, or a setting this
+    // partseg does not know: refused, not loaded without the join.
+    let json = out.join("model.json");
+    let text = std::fs::read_to_string(&json).unwrap();
+    for (from, to, says) in [
+        ("\"mask_fine\":true", "\"mask_fine\":false", "2 unused"),
+        (
+            "\"mask_fine\":true",
+            "\"mask_finer\":true",
+            "unknown field `mask_finer`",
+        ),
+    ] {
+        assert!(text.contains(from));
+        std::fs::write(&json, text.replace(from, to)).unwrap();
+        let err = format!("{:#}", checkpoint::load(&out, &device).err().unwrap());
+        assert!(err.contains(says), "{err}");
+    }
 }
 
 /// Counts the parameters without a gradient in a set, and all of them.
