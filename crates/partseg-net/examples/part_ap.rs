@@ -11,19 +11,24 @@
 //! matched part's pixels that its mask frame leaves out (a mask cannot
 //! reach past its frame, [`partseg_net::detector::mask_box`]).
 //!
+//! The parts are those of `partseg segment` (the same pasted masks, and
+//! its aggregation's groups): how many pairs of matched parts of one
+//! object it groups, and how many of its grouped pairs are of one object.
+//!
 //! Last, the instance AP of oracle grouping: each matched part joins the
 //! ground-truth object it matches, masks united and closed as `aggregate`
 //! does, score the mean — what perfect aggregation would make of these
 //! parts, to compare with `partseg eval` on `segment`'s output.
 
+use partseg_core::aggregate::bidirectional_groups;
 use partseg_core::coco::{Annotation, DatasetDir, Part, ResultEntry, Segmentation};
 use partseg_core::eval::evaluate;
 use partseg_core::fsio::load_gray;
 use partseg_core::mask::Mask;
 use partseg_core::rle::{json_to_mask, mask_to_json};
 use partseg_net::checkpoint;
-use partseg_net::detector::{detect, normalise};
 use partseg_net::frame::paste;
+use partseg_net::infer::segment;
 use std::collections::HashMap;
 
 fn main() -> anyhow::Result<()> {
@@ -55,6 +60,8 @@ fn main() -> anyhow::Result<()> {
     let (mut eu, mut ev, mut slots) = (Vec::new(), Vec::new(), [0usize; 3]);
     let mut vlen = Vec::new();
     let mut cut = Vec::new();
+    let mut links = Links::default();
+    let params = model.info.aggregate_params();
     for info in &ds.coco.images {
         let parts: Vec<(Mask, &Part, &Annotation)> = ds
             .coco
@@ -67,62 +74,49 @@ fn main() -> anyhow::Result<()> {
             .collect::<anyhow::Result<_>>()?;
         let mut grouped: HashMap<u64, (Mask, Vec<f64>, u64)> = HashMap::new();
         let img = load_gray(&ds.image_path(info))?;
-        let px: Vec<f32> = img.as_raw().iter().map(|&v| normalise(v)).collect();
         let (w, h) = (img.width(), img.height());
-        for d in detect(
-            &model.net,
-            &model.info.config,
-            &px,
-            w as usize,
-            h as usize,
-            None,
-        ) {
-            let m = paste(
-                &d.probs,
-                d.side,
-                &d.mask_box,
-                w,
-                h,
-                model.info.config.roi.mask_thresh,
-            );
+        let seg = segment(&model, &img, &params, None);
+        // The ground-truth object of each kept part that matches one.
+        let mut owner = vec![None; seg.parts.len()];
+        for (k, (d, q)) in seg.detections.iter().zip(&seg.parts).enumerate() {
+            let m = &q.mask;
             let best = parts
                 .iter()
-                .map(|(g, p, a)| (g.iou(&m), (g, p), a))
+                .map(|(g, p, a)| (g.iou(m), (g, p), a))
                 .max_by(|a, b| a.0.total_cmp(&b.0));
-            if let (Some((iou, (g_mask, gt), obj)), Some(c)) = (best, m.centroid()) {
-                if iou >= 0.5 {
-                    let ones = vec![1.0; d.side * d.side];
-                    let inside = paste(&ones, d.side, &d.mask_box, w, h, 0.5);
-                    let kept = g_mask.intersection_area(&inside) as f64;
-                    cut.push(1.0 - kept / g_mask.area().max(1) as f64);
-                    let g = grouped
-                        .entry(obj.id)
-                        .or_insert_with(|| (Mask::empty(w, h), Vec::new(), obj.category_id));
-                    g.0 = g.0.or(&m);
-                    g.1.push(d.score);
-                    let phi = [c.0 + d.u[0], c.1 + d.u[1]];
-                    eu.push((phi[0] - gt.centre[0]).hypot(phi[1] - gt.centre[1]));
-                    for v in &gt.v {
-                        vlen.push(v[0].hypot(v[1]));
-                        let e =
-                            d.v.iter()
-                                .map(|q| (q[0] - v[0]).hypot(q[1] - v[1]))
-                                .fold(f64::INFINITY, f64::min);
-                        ev.push(e);
-                    }
-                    slots[d.v.len().cmp(&gt.v.len()) as usize + 1] += 1;
+            if let Some((_, (g_mask, gt), obj)) = best.filter(|b| b.0 >= 0.5) {
+                owner[k] = Some(obj.id);
+                let ones = vec![1.0; d.side * d.side];
+                let inside = paste(&ones, d.side, &d.mask_box, w, h, 0.5);
+                let kept = g_mask.intersection_area(&inside) as f64;
+                cut.push(1.0 - kept / g_mask.area().max(1) as f64);
+                let g = grouped
+                    .entry(obj.id)
+                    .or_insert_with(|| (Mask::empty(w, h), Vec::new(), obj.category_id));
+                g.0 = g.0.or(m);
+                g.1.push(d.score);
+                let c = q.visible_centre;
+                let phi = [c.0 + d.u[0], c.1 + d.u[1]];
+                eu.push((phi[0] - gt.centre[0]).hypot(phi[1] - gt.centre[1]));
+                for v in &gt.v {
+                    vlen.push(v[0].hypot(v[1]));
+                    let e =
+                        d.v.iter()
+                            .map(|q| (q[0] - v[0]).hypot(q[1] - v[1]))
+                            .fold(f64::INFINITY, f64::min);
+                    ev.push(e);
                 }
+                slots[d.v.len().cmp(&gt.v.len()) as usize + 1] += 1;
             }
-            if !m.is_empty() {
-                res.push(ResultEntry {
-                    image_id: info.id,
-                    category_id: class_of(model.info.classes[d.class].id),
-                    segmentation: mask_to_json(&m),
-                    score: d.score,
-                    file_name: None,
-                });
-            }
+            res.push(ResultEntry {
+                image_id: info.id,
+                category_id: class_of(model.info.classes[d.class].id),
+                segmentation: mask_to_json(m),
+                score: d.score,
+                file_name: None,
+            });
         }
+        links.add(&owner, &bidirectional_groups(&seg.parts, &params));
         oracle.extend(grouped.into_values().map(|(m, s, c)| (info.id, m, s, c)));
     }
     let s = evaluate(&gt, &res, 300)?;
@@ -176,5 +170,46 @@ fn main() -> anyhow::Result<()> {
         "v's vs siblings: fewer {} / equal {} / more {}",
         slots[0], slots[1], slots[2]
     );
+    links.print();
     Ok(())
+}
+
+/// Pairs of matched parts, by whether aggregation grouped them and whether
+/// they belong to one ground-truth object: missed links split objects into
+/// fragments, wrong ones weld neighbours.
+#[derive(Default)]
+struct Links {
+    /// [same object][same group]
+    pairs: [[usize; 2]; 2],
+}
+
+impl Links {
+    fn add(&mut self, owner: &[Option<u64>], groups: &[Vec<usize>]) {
+        let mut group = vec![0; owner.len()];
+        for (g, members) in groups.iter().enumerate() {
+            for &k in members {
+                group[k] = g;
+            }
+        }
+        for i in 0..owner.len() {
+            for j in i + 1..owner.len() {
+                if let (Some(a), Some(b)) = (owner[i], owner[j]) {
+                    self.pairs[(a == b) as usize][(group[i] == group[j]) as usize] += 1;
+                }
+            }
+        }
+    }
+
+    fn print(&self) {
+        let [[_, wrong], [missed, right]] = self.pairs;
+        let pct = |a: usize, b: usize| 100.0 * a as f64 / (a + b).max(1) as f64;
+        println!(
+            "grouping of matched parts: {:.0}% of the {} same-object pairs grouped, \
+             {:.0}% of the {} grouped pairs from one object",
+            pct(right, missed),
+            right + missed,
+            pct(right, wrong),
+            right + wrong
+        );
+    }
 }
