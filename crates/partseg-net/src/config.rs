@@ -103,8 +103,15 @@ pub struct RoiConfig {
     /// upsampled head features by a 1×1 layer ([`crate::model::MaskHead`]):
     /// the FPN's finest map has stride 4, coarse for a valve's 4-px ring
     /// or a 6-px shaft, and a 1×1 join costs a sixth of the head's
-    /// multiplies where a 3×3 one would more than double them. Models
-    /// saved before the field have none.
+    /// multiplies where a 3×3 one would more than double them. One
+    /// 60-minute valve-only run each (session 12, README's valve commands):
+    /// the same time per step (2000 steps in 715 s vs 737 s; 7484 steps vs
+    /// 7689), valve test set AP50 / AP75 / mIoU 0.553 / 0.163 / 0.495
+    /// against 0.528 / 0.134 / 0.491 (validation 0.475 / 0.094 / 0.452 vs
+    /// 0.481 / 0.072 / 0.451), but the network took 297–309 ms an image of
+    /// that set against 245–275 ms (run in turn). Off in the presets until
+    /// a six-object run shows it there (`train --set roi.mask_fine=true`).
+    /// Models saved before the field have none.
     #[serde(default)]
     pub mask_fine: bool,
     pub sampling: usize,
