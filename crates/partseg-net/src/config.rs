@@ -152,6 +152,16 @@ pub struct RoiConfig {
     /// at 0.1, 0.082 at 0.05, and a per-class cap on the number of v's
     /// (the class's part count − 1) lowered it to 0.076.
     pub sibling_thresh: f64,
+    /// The threshold of each class (network class order) where it differs
+    /// from `sibling_thresh`'s: `partseg tune` chooses them on a
+    /// validation set; empty, every class has `sibling_thresh`. The maps
+    /// of one model are not equally sure of each object: the shipped
+    /// model's best threshold on the one-object test sets was 0.1 for the
+    /// T-screw (AP50 0.510, 0.445 at 0.2) and 0.3 for the wrench (0.329,
+    /// 0.270 at 0.1), and a wrench-only model's 0.4 on its validation
+    /// scenes (0.416, 0.388 at 0.1).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub class_sibling_thresh: Vec<f64>,
     /// A pasted mask keeps the pixels at least this probable. An inference
     /// setting: on occluded parts the head hedges (a valve's ring comes out
     /// at 0.3–0.55), and on the six-object validation set at 6661 steps
@@ -208,6 +218,16 @@ fn legacy_pool_canonical() -> f64 {
 pub const ROI_BOX_WEIGHTS: [f64; 5] = [10.0, 10.0, 5.0, 5.0, 1.0];
 pub const RPN_BOX_WEIGHTS: [f64; 5] = [1.0, 1.0, 1.0, 1.0, 1.0];
 
+impl RoiConfig {
+    /// The sibling-map threshold of network class `class`.
+    pub fn sibling_thresh_of(&self, class: usize) -> f64 {
+        self.class_sibling_thresh
+            .get(class)
+            .copied()
+            .unwrap_or(self.sibling_thresh)
+    }
+}
+
 impl NetConfig {
     /// The preset called `name`: `tiny` (unit tests, seconds per hundred
     /// steps) or `default` (the shipped models).
@@ -252,6 +272,7 @@ impl NetConfig {
                 corr_grid: 12,
                 sibling_weight: 0.25,
                 sibling_thresh: 0.1,
+                class_sibling_thresh: Vec::new(),
                 mask_thresh: 0.4,
                 score_thresh: 0.2,
                 aggregate_eps: 30.0,
@@ -361,6 +382,16 @@ impl NetConfig {
                 (0.0..=1.0).contains(&v),
                 "{name} must lie in [0, 1], not {v}"
             );
+        }
+        let t = &r.class_sibling_thresh;
+        ensure!(
+            t.is_empty() || t.len() == self.num_classes,
+            "roi.class_sibling_thresh needs one threshold per class ({}), not {}",
+            self.num_classes,
+            t.len()
+        );
+        if let Some(v) = t.iter().find(|v| !(0.0..=1.0).contains(*v)) {
+            anyhow::bail!("roi.class_sibling_thresh: {v} does not lie in [0, 1]");
         }
         for (name, v) in [
             ("roi.mask_margin", r.mask_margin),

@@ -23,7 +23,7 @@ use crate::matcher::{match_boxes, sample, Label};
 use crate::model::{PartNet, FINE_STRIDE};
 use crate::proposals::{deltas_at, proposals_of};
 use crate::roi_align::{CpuMap, RoiAlignRotated};
-use crate::siblings;
+use crate::siblings::{self, SiblingMap};
 use burn::tensor::activation::{sigmoid, softmax};
 use burn::tensor::{Device, Int, Tensor, TensorData};
 use partseg_core::mask::Mask;
@@ -105,8 +105,10 @@ pub struct PartDetection {
     pub side: usize,
     /// u, image axes, pixels.
     pub u: [f64; 2],
-    /// The valid v's, image axes, pixels.
+    /// The valid v's, image axes, pixels: `siblings` read at the class's
+    /// threshold ([`crate::config::RoiConfig::sibling_thresh_of`]).
     pub v: Vec<[f64; 2]>,
+    pub siblings: SiblingMap,
 }
 
 fn scalar(t: &Tensor<1>) -> f32 {
@@ -806,14 +808,12 @@ pub fn detect(
         .map(|(n, &i)| {
             let (_, class, score, rbox) = cands[i];
             let grid = &probs[n * side * side..(n + 1) * side * side];
-            let vs = siblings::decode(
-                &ctx[n],
-                cfg.roi.corr_grid,
-                &sib_p[n * cells..(n + 1) * cells],
-                &sib_off[2 * n * cells..2 * (n + 1) * cells],
-                cfg.roi.sibling_thresh,
-                cfg.max_vs(),
-            );
+            let siblings = SiblingMap {
+                ctx: ctx[n],
+                grid: cfg.roi.corr_grid,
+                probs: sib_p[n * cells..(n + 1) * cells].to_vec(),
+                offsets: sib_off[2 * n * cells..2 * (n + 1) * cells].to_vec(),
+            };
             PartDetection {
                 class,
                 score,
@@ -822,7 +822,8 @@ pub fn detect(
                 probs: grid.to_vec(),
                 side,
                 u: frame::from_frame(&rbox, [u[n * 2] as f64, u[n * 2 + 1] as f64]),
-                v: vs,
+                v: siblings.decode(cfg.roi.sibling_thresh_of(class), cfg.max_vs()),
+                siblings,
             }
         })
         .collect()

@@ -19,7 +19,8 @@
 //! - [`losses`], [`detector`]: the training loss and the detection pass;
 //! - [`data`], [`train`], [`checkpoint`], [`infer`]: datasets and
 //!   augmentation, the training loop, model folders, and the whole
-//!   image → instances pipeline with `partseg_core::aggregate`.
+//!   image → instances pipeline with `partseg_core::aggregate`;
+//! - [`tune`]: a model's aggregation settings chosen on a validation set.
 
 pub mod anchors;
 pub mod checkpoint;
@@ -35,6 +36,7 @@ pub mod proposals;
 pub mod roi_align;
 pub mod siblings;
 pub mod train;
+pub mod tune;
 
 /// burn's device handle, re-exported so that callers need no burn
 /// dependency: `Device::flex()` is the CPU; a GPU backend enabled by a

@@ -69,44 +69,54 @@ pub fn targets(ctx: &RBox, g: usize, vs: &[[f64; 2]]) -> MapTargets {
     t
 }
 
-/// The v's (image axes, px) of one part's map: `probs` (`G²`, sigmoid of
-/// the logits) and `offsets` (`2 · G²`); cells that are ≥ `thresh` and no
-/// lower than any of their 8 neighbours, most probable first, at most
-/// `max` of them.
-pub fn decode(
-    ctx: &RBox,
-    g: usize,
-    probs: &[f32],
-    offsets: &[f32],
-    thresh: f64,
-    max: usize,
-) -> Vec<[f64; 2]> {
-    let at = |i: i64, j: i64| {
-        if (0..g as i64).contains(&i) && (0..g as i64).contains(&j) {
-            probs[i as usize * g + j as usize]
-        } else {
-            f32::NEG_INFINITY
-        }
-    };
-    let mut peaks: Vec<(f32, usize)> = (0..g * g)
-        .filter(|&c| {
-            let (i, j) = ((c / g) as i64, (c % g) as i64);
-            let p = probs[c];
-            p as f64 >= thresh && (-1..=1).all(|di| (-1..=1).all(|dj| at(i + di, j + dj) <= p))
-        })
-        .map(|c| (probs[c], c))
-        .collect();
-    peaks.sort_by(|a, b| b.0.total_cmp(&a.0));
-    peaks.truncate(max);
-    peaks
-        .into_iter()
-        .map(|(_, c)| {
-            let (i, j) = (c / g, c % g);
-            let qx = j as f64 + 0.5 + offsets[2 * c] as f64;
-            let qy = i as f64 + 0.5 + offsets[2 * c + 1] as f64;
-            frame::from_frame(ctx, [qx / g as f64 - 0.5, qy / g as f64 - 0.5])
-        })
-        .collect()
+/// One part's predicted map, kept with its detection so that its v's can
+/// be read again at another threshold (`partseg tune`) without running the
+/// network.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SiblingMap {
+    /// The part's context square.
+    pub ctx: RBox,
+    /// Cells a side, `G`.
+    pub grid: usize,
+    /// `G²` cell probabilities (sigmoid of the logits).
+    pub probs: Vec<f32>,
+    /// `2 · G²` sub-cell offsets.
+    pub offsets: Vec<f32>,
+}
+
+impl SiblingMap {
+    /// The v's (image axes, px): cells that are ≥ `thresh` and no lower
+    /// than any of their 8 neighbours, most probable first, at most `max`
+    /// of them.
+    pub fn decode(&self, thresh: f64, max: usize) -> Vec<[f64; 2]> {
+        let (g, probs, offsets) = (self.grid, &self.probs, &self.offsets);
+        let at = |i: i64, j: i64| {
+            if (0..g as i64).contains(&i) && (0..g as i64).contains(&j) {
+                probs[i as usize * g + j as usize]
+            } else {
+                f32::NEG_INFINITY
+            }
+        };
+        let mut peaks: Vec<(f32, usize)> = (0..g * g)
+            .filter(|&c| {
+                let (i, j) = ((c / g) as i64, (c % g) as i64);
+                let p = probs[c];
+                p as f64 >= thresh && (-1..=1).all(|di| (-1..=1).all(|dj| at(i + di, j + dj) <= p))
+            })
+            .map(|c| (probs[c], c))
+            .collect();
+        peaks.sort_by(|a, b| b.0.total_cmp(&a.0));
+        peaks.truncate(max);
+        peaks
+            .into_iter()
+            .map(|(_, c)| {
+                let (i, j) = (c / g, c % g);
+                let qx = j as f64 + 0.5 + offsets[2 * c] as f64;
+                let qy = i as f64 + 0.5 + offsets[2 * c + 1] as f64;
+                frame::from_frame(&self.ctx, [qx / g as f64 - 0.5, qy / g as f64 - 0.5])
+            })
+            .collect()
+    }
 }
 
 #[cfg(test)]
@@ -137,7 +147,13 @@ mod tests {
         // Two inside the square, one far outside it.
         let vs = [[30.0, 12.5], [-16.0, 0.0], [200.0, -90.0]];
         let t = targets(&ctx, 8, &vs);
-        let got = decode(&ctx, 8, &t.cells, &t.offsets, 0.5, 3);
+        let map = |probs: &[f32]| SiblingMap {
+            ctx,
+            grid: 8,
+            probs: probs.to_vec(),
+            offsets: t.offsets.clone(),
+        };
+        let got = map(&t.cells).decode(0.5, 3);
         assert_eq!(got.len(), 3);
         for v in vs {
             assert!(got.iter().any(|&g| close(g, v)), "{v:?} not in {got:?}");
@@ -146,8 +162,8 @@ mod tests {
         let mut p = t.cells.clone();
         let best = p.iter().position(|&x| x == 1.0).unwrap();
         p[best] = 0.9;
-        assert_eq!(decode(&ctx, 8, &p, &t.offsets, 0.5, 1).len(), 1);
-        assert!(decode(&ctx, 8, &p, &t.offsets, 0.95, 3).len() == 2);
+        assert_eq!(map(&p).decode(0.5, 1).len(), 1);
+        assert!(map(&p).decode(0.95, 3).len() == 2);
     }
 
     #[test]
@@ -157,7 +173,13 @@ mod tests {
         p[5] = 0.9; // (1, 1)
         p[6] = 0.7; // its neighbour (1, 2): not a peak
         p[15] = 0.6; // (3, 3): a peak of its own
-        let got = decode(&ctx, 4, &p, &[0.0; 32], 0.5, 3);
+        let map = SiblingMap {
+            ctx,
+            grid: 4,
+            probs: p,
+            offsets: vec![0.0; 32],
+        };
+        let got = map.decode(0.5, 3);
         assert_eq!(got.len(), 2);
         // Cell (1, 1) centre: frame (1.5/4 − ½)·64 = −8 px on both axes.
         assert!(close(got[0], [-8.0, -8.0]), "{got:?}");

@@ -22,6 +22,8 @@ enum Command {
     Aggregate(cmd::aggregate::Args),
     /// Train the part-aware network.
     Train(cmd::train::Args),
+    /// Choose a model's aggregation settings on a validation set.
+    Tune(cmd::tune::Args),
     /// Segment images with a trained model.
     Segment(cmd::segment::Args),
     /// COCO mask AP50 / AP75 / AP and mIoU per class.
@@ -45,6 +47,7 @@ fn main() {
         Command::Decouple(a) => cmd::decouple::run(a),
         Command::Aggregate(a) => cmd::aggregate::run(a),
         Command::Train(a) => cmd::train::run(a),
+        Command::Tune(a) => cmd::tune::run(a),
         Command::Segment(a) => cmd::segment::run(a),
         Command::Eval(a) => cmd::eval::run(a),
         Command::Import(a) => cmd::import::run(a),

@@ -254,6 +254,14 @@ fn train_segment_resume_and_clear_errors() {
         "{e}"
     );
     info["config"]["roi"]["mask_thresh"] = thresh;
+    info["config"]["roi"]["class_sibling_thresh"] = serde_json::json!([0.1, 0.2]);
+    std::fs::write(fake.join("model.json"), info.to_string()).unwrap();
+    let e = fails(&["segment", "--model", s(&fake), s(&img), "--out", s(&out2)]);
+    assert!(e.contains("one threshold per class (1), not 2"), "{e}");
+    info["config"]["roi"]
+        .as_object_mut()
+        .unwrap()
+        .remove("class_sibling_thresh");
     std::fs::write(fake.join("model.json"), info.to_string()).unwrap();
     std::fs::write(fake.join("weights.safetensors"), b"garbage").unwrap();
     let e = fails(&["segment", "--model", s(&fake), s(&img), "--out", s(&out2)]);
@@ -286,4 +294,85 @@ fn the_shipped_model_runs_the_demo_and_finds_the_objects() {
         .unwrap_or_else(|| panic!("no AP50 line in: {out}"));
     assert!(ap50 >= 0.3, "AP50 {ap50} on the seed-42 scene");
     assert!(tmp.path().join("scene.overlay.png").is_file());
+}
+
+/// `tune` on a copy of the shipped model: what it reports as chosen is what
+/// `segment` + `eval` then give with the model it wrote; `--dry-run` and
+/// a validation set of another object leave the model as it was.
+#[test]
+fn tune_writes_settings_that_segment_reproduces() {
+    let tmp = tempfile::tempdir().unwrap();
+    let shipped = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/default");
+    let model = tmp.path().join("model");
+    std::fs::create_dir_all(&model).unwrap();
+    for f in ["model.json", "weights.safetensors"] {
+        std::fs::copy(shipped.join(f), model.join(f)).unwrap();
+    }
+    let val = tmp.path().join("val");
+    let synth = |objects: &str, out: &Path| {
+        ok(&[
+            "synth",
+            "--objects",
+            objects,
+            "--scenes",
+            "2",
+            "--per-scene",
+            "30",
+            "--seed",
+            "5",
+            "--out",
+            s(out),
+        ]);
+    };
+    synth("wrench", &val);
+    let json = model.join("model.json");
+    let original = std::fs::read(&json).unwrap();
+    let dry = ok(&["tune", "--model", s(&model), "--data", s(&val), "--dry-run"]);
+    assert!(dry.contains("ε   20") && dry.contains("chosen:"), "{dry}");
+    assert_eq!(std::fs::read(&json).unwrap(), original);
+    let nuts = tmp.path().join("nuts");
+    synth("nut", &nuts);
+    let e = fails(&["tune", "--model", s(&model), "--data", s(&nuts)]);
+    assert!(e.contains("'nut'") && e.contains("not a class"), "{e}");
+
+    let out = ok(&["tune", "--model", s(&model), "--data", s(&val)]);
+    let ap50 = |prefix: &str| -> f64 {
+        out.lines()
+            .find_map(|l| l.strip_prefix(prefix))
+            .and_then(|r| r.split_whitespace().nth(1))
+            .and_then(|v| v.parse().ok())
+            .unwrap_or_else(|| panic!("no '{prefix}' line in: {out}"))
+    };
+    let (before, chosen) = (ap50("model's:"), ap50("chosen:"));
+    let roi = &read(&json)["config"]["roi"];
+    if out.contains("wrote") {
+        assert!(chosen > before, "{out}");
+        assert_eq!(roi["class_sibling_thresh"].as_array().unwrap().len(), 6);
+    } else {
+        assert_eq!(std::fs::read(&json).unwrap(), original);
+    }
+    let seg = tmp.path().join("seg");
+    let images: Vec<String> = (0..2)
+        .map(|i| s(&val.join(format!("images/{i:06}.png"))).to_string())
+        .collect();
+    let images: Vec<&str> = images.iter().map(|p| p.as_str()).collect();
+    ok(&[
+        &["segment", "--model", s(&model), "--out", s(&seg)][..],
+        &images,
+    ]
+    .concat());
+    let table = ok(&[
+        "eval",
+        "--gt",
+        s(&val),
+        "--pred",
+        s(&seg.join("results.json")),
+    ]);
+    let got: f64 = table
+        .lines()
+        .find_map(|l| l.strip_prefix("Average"))
+        .and_then(|r| r.split_whitespace().next())
+        .and_then(|v| v.parse().ok())
+        .unwrap_or_else(|| panic!("no Average line in: {table}"));
+    assert!((got - chosen.max(before)).abs() < 1e-3, "{got} vs {out}");
 }

@@ -8,3 +8,4 @@ pub mod import;
 pub mod segment;
 pub mod synth;
 pub mod train;
+pub mod tune;

@@ -1,0 +1,106 @@
+//! `partseg tune`: chooses a model's aggregation settings — ε and each
+//! class's sibling-map threshold — on a validation set, and writes them
+//! into its `model.json` when they score better there (see
+//! `partseg_net::tune`).
+
+use anyhow::{bail, Result};
+use indicatif::{ProgressBar, ProgressStyle};
+use partseg_core::eval::Summary;
+use partseg_net::checkpoint;
+use partseg_net::train::load_val_set;
+use partseg_net::tune::{tune, Grid, Settings};
+use std::path::PathBuf;
+
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// Model folder written by `partseg train` (its `model.json` is updated).
+    #[arg(long)]
+    pub model: PathBuf,
+    /// Validation dataset folder (scenes the model was not trained on).
+    #[arg(long)]
+    pub data: PathBuf,
+    /// Print what would be chosen without changing the model.
+    #[arg(long)]
+    pub dry_run: bool,
+}
+
+pub fn run(args: Args) -> Result<()> {
+    let mut model = checkpoint::load(&args.model, &partseg_net::device())?;
+    let val = load_val_set(&args.data)?;
+    if val.images.is_empty() {
+        bail!("{}: the dataset has no images", args.data.display());
+    }
+    for cat in &val.gt.categories {
+        let used = val.gt.annotations.iter().any(|a| a.category_id == cat.id);
+        if used && !model.info.classes.contains(cat) {
+            bail!(
+                "{}: category '{}' (id {}) is not a class of the model {}",
+                args.data.display(),
+                cat.name,
+                cat.id,
+                args.model.display()
+            );
+        }
+    }
+    let grid = Grid::default();
+    let bar = ProgressBar::new(1).with_style(
+        ProgressStyle::with_template("tune {bar:40} {pos}/{len}  eta {eta}")
+            .expect("valid progress template"),
+    );
+    let tuned = tune(&model, &val, &grid, |done, total| {
+        bar.set_length(total as u64);
+        bar.set_position(done as u64);
+    })?;
+    bar.finish_and_clear();
+    println!("AP50 at each threshold (every class), by ε:");
+    for &eps in &grid.eps {
+        let row: Vec<String> = tuned
+            .grid
+            .iter()
+            .filter(|p| p.0 == eps)
+            .map(|p| format!("{:.2}: {:.3}", p.1, p.2.average.ap50))
+            .collect();
+        println!("  ε {eps:>4}  {}", row.join("  "));
+    }
+    let names: Vec<&str> = model.info.classes.iter().map(|c| c.name.as_str()).collect();
+    println!(
+        "model's:  {}",
+        line(&tuned.before.0, &tuned.before.1, &names)
+    );
+    println!("chosen:   {}", line(&tuned.after.0, &tuned.after.1, &names));
+    if !tuned.improves() {
+        println!(
+            "the model's settings score as well: {} unchanged",
+            args.model.display()
+        );
+        return Ok(());
+    }
+    if args.dry_run {
+        println!("--dry-run: {} unchanged", args.model.display());
+        return Ok(());
+    }
+    let (settings, _) = tuned.after;
+    model.info.config.roi.aggregate_eps = settings.eps;
+    model.info.config.roi.class_sibling_thresh = settings.thresh;
+    let path = args.model.join("model.json");
+    partseg_core::fsio::write_json(&path, &model.info)?;
+    println!("wrote {}", path.display());
+    Ok(())
+}
+
+/// One line of settings and their scores.
+fn line(s: &Settings, m: &Summary, names: &[&str]) -> String {
+    let t: Vec<String> = names
+        .iter()
+        .zip(&s.thresh)
+        .map(|(n, t)| format!("{n} {t}"))
+        .collect();
+    format!(
+        "AP50 {:.3} AP75 {:.3} mIoU {:.3}  (ε {}, sibling thresholds {})",
+        m.average.ap50,
+        m.average.ap75,
+        m.average.miou,
+        s.eps,
+        t.join(", ")
+    )
+}
