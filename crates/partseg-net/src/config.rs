@@ -109,8 +109,15 @@ pub struct RoiConfig {
     /// 7689), valve test set AP50 / AP75 / mIoU 0.553 / 0.163 / 0.495
     /// against 0.528 / 0.134 / 0.491 (validation 0.475 / 0.094 / 0.452 vs
     /// 0.481 / 0.072 / 0.451), but the network took 297–309 ms an image of
-    /// that set against 245–275 ms (run in turn). Off in the presets until
-    /// a six-object run shows it there (`train --set roi.mask_fine=true`).
+    /// that set against 245–275 ms (run in turn). The README's six-object
+    /// run with it (session 13, on a VM ~20% slower that day: 7839 steps
+    /// against the shipped model's 9295) did not show it: val6 AP50 0.531
+    /// (0.518 at step 7000, shipped 0.493), 12 other mixed scenes (seed
+    /// 1013) 0.585 / 0.307 / 0.589 against 0.657 / 0.340 / 0.605, mean
+    /// over the six one-object test sets 0.466 / 0.235 / 0.519 against
+    /// 0.472 / 0.250 / 0.522 (wrench 0.311 vs 0.270, handle 0.399 vs
+    /// 0.493). So the presets leave it off (`train --set
+    /// roi.mask_fine=true` for a one-object model of a thin part).
     /// Models saved before the field have none.
     #[serde(default)]
     pub mask_fine: bool,

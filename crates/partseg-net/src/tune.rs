@@ -76,19 +76,21 @@ impl Tuned {
     }
 }
 
-/// Runs `model` on `val`'s images once and searches `grid`; `progress` is
-/// told of each image and each grid point as they are done (done, total).
+/// Runs `model` on `val`'s images once (restricted to the classes `only`,
+/// as `segment --objects` does) and searches `grid`; `progress` is told of
+/// each image and each grid point as they are done (done, total).
 pub fn tune(
     model: &Model,
     val: &ValSet,
     grid: &Grid,
+    only: Option<&[usize]>,
     mut progress: impl FnMut(usize, usize),
 ) -> Result<Tuned> {
     let total = val.images.len() + grid.eps.len() * grid.thresh.len() + 1;
     let params = model.info.aggregate_params();
     let mut segs: Vec<Segmented> = Vec::with_capacity(val.images.len());
     for img in &val.images {
-        segs.push(segment(model, img, &params, None));
+        segs.push(segment(model, img, &params, only));
         progress(segs.len(), total);
     }
     let mut done = segs.len();

@@ -327,15 +327,18 @@ fn tune_writes_settings_that_segment_reproduces() {
     synth("wrench", &val);
     let json = model.join("model.json");
     let original = std::fs::read(&json).unwrap();
-    let dry = ok(&["tune", "--model", s(&model), "--data", s(&val), "--dry-run"]);
+    let tune = ["tune", "--model", s(&model), "--data", s(&val)];
+    let dry = ok(&[&tune[..], &["--dry-run", "--objects", "wrench"]].concat());
     assert!(dry.contains("ε   20") && dry.contains("chosen:"), "{dry}");
     assert_eq!(std::fs::read(&json).unwrap(), original);
     let nuts = tmp.path().join("nuts");
     synth("nut", &nuts);
     let e = fails(&["tune", "--model", s(&model), "--data", s(&nuts)]);
     assert!(e.contains("'nut'") && e.contains("not a class"), "{e}");
+    let e = fails(&[&tune[..], &["--objects", "nut"]].concat());
+    assert!(e.contains("--objects") && e.contains("'nut'"), "{e}");
 
-    let out = ok(&["tune", "--model", s(&model), "--data", s(&val)]);
+    let out = ok(&tune);
     let ap50 = |prefix: &str| -> f64 {
         out.lines()
             .find_map(|l| l.strip_prefix(prefix))

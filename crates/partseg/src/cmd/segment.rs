@@ -58,7 +58,7 @@ fn params(info: &ModelInfo, args: &Args) -> Result<Params> {
 }
 
 /// The class indices of the objects named by `--objects`; `None` for all.
-fn only(info: &ModelInfo, names: &[String]) -> Result<Option<Vec<usize>>> {
+pub fn only(info: &ModelInfo, names: &[String]) -> Result<Option<Vec<usize>>> {
     if names.is_empty() {
         return Ok(None);
     }

@@ -22,10 +22,15 @@ pub struct Args {
     /// Print what would be chosen without changing the model.
     #[arg(long)]
     pub dry_run: bool,
+    /// Score as `segment --objects` would (names, comma-separated): for a
+    /// bin of some of the model's objects, segmented with the same flag.
+    #[arg(long, value_delimiter = ',')]
+    pub objects: Vec<String>,
 }
 
 pub fn run(args: Args) -> Result<()> {
     let mut model = checkpoint::load(&args.model, &partseg_net::device())?;
+    let only = super::segment::only(&model.info, &args.objects)?;
     let val = load_val_set(&args.data)?;
     if val.images.is_empty() {
         bail!("{}: the dataset has no images", args.data.display());
@@ -47,7 +52,7 @@ pub fn run(args: Args) -> Result<()> {
         ProgressStyle::with_template("tune {bar:40} {pos}/{len}  eta {eta}")
             .expect("valid progress template"),
     );
-    let tuned = tune(&model, &val, &grid, |done, total| {
+    let tuned = tune(&model, &val, &grid, only.as_deref(), |done, total| {
         bar.set_length(total as u64);
         bar.set_position(done as u64);
     })?;
