@@ -18,10 +18,12 @@
 //! sibling centres within ε = 20 px with regressed slots, 76% with the map
 //! (median error 16.8 → 9.8 px; instance AP50 0.22 → 0.30).
 //!
-//! The map is trained with a prior of 2% per cell and stays cautious long
-//! into training, so its peaks are read from a low probability
+//! The map is trained with a prior of 2% per cell and is cautious early
+//! in training, so its peaks are read from a low probability by default
 //! ([`crate::config::RoiConfig::sibling_thresh`], 0.1): a spurious v costs
-//! little, since a link needs the confirmation of the other part.
+//! little, since a link needs the confirmation of the other part. Trained
+//! longer, some objects' maps do better read higher (a wrench model's at
+//! 0.5), so `partseg tune` picks one threshold per class.
 //!
 //! Cell `(i, j)` (row i along the frame's y axis, column j along x) has
 //! its centre at frame point `((j + ½)/G − ½, (i + ½)/G − ½)` in units of
