@@ -28,6 +28,16 @@ fn fails(args: &[&str]) -> String {
     err
 }
 
+/// Word `n` (a number) after `prefix` on the first line of `out` that
+/// starts with it.
+fn number(out: &str, prefix: &str, n: usize) -> f64 {
+    out.lines()
+        .find_map(|l| l.strip_prefix(prefix))
+        .and_then(|r| r.split_whitespace().nth(n))
+        .and_then(|v| v.parse().ok())
+        .unwrap_or_else(|| panic!("no number {n} after '{prefix}' in: {out}"))
+}
+
 fn read(p: &Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
 }
@@ -286,12 +296,7 @@ fn the_shipped_model_runs_the_demo_and_finds_the_objects() {
         "--out",
         s(tmp.path()),
     ]);
-    let ap50: f64 = out
-        .lines()
-        .find_map(|l| l.strip_prefix("AP50 "))
-        .and_then(|r| r.split_whitespace().next())
-        .and_then(|v| v.parse().ok())
-        .unwrap_or_else(|| panic!("no AP50 line in: {out}"));
+    let ap50 = number(&out, "AP50 ", 0);
     assert!(ap50 >= 0.3, "AP50 {ap50} on the seed-42 scene");
     assert!(tmp.path().join("scene.overlay.png").is_file());
 }
@@ -339,14 +344,8 @@ fn tune_writes_settings_that_segment_reproduces() {
     assert!(e.contains("--objects") && e.contains("'nut'"), "{e}");
 
     let out = ok(&tune);
-    let ap50 = |prefix: &str| -> f64 {
-        out.lines()
-            .find_map(|l| l.strip_prefix(prefix))
-            .and_then(|r| r.split_whitespace().nth(1))
-            .and_then(|v| v.parse().ok())
-            .unwrap_or_else(|| panic!("no '{prefix}' line in: {out}"))
-    };
-    let (before, chosen) = (ap50("model's:"), ap50("chosen:"));
+    // "model's:  AP50 0.515 AP75 ...": the number after "AP50".
+    let (before, chosen) = (number(&out, "model's:", 1), number(&out, "chosen:", 1));
     let roi = &read(&json)["config"]["roi"];
     if out.contains("wrote") {
         assert!(chosen > before, "{out}");
@@ -371,11 +370,6 @@ fn tune_writes_settings_that_segment_reproduces() {
         "--pred",
         s(&seg.join("results.json")),
     ]);
-    let got: f64 = table
-        .lines()
-        .find_map(|l| l.strip_prefix("Average"))
-        .and_then(|r| r.split_whitespace().next())
-        .and_then(|v| v.parse().ok())
-        .unwrap_or_else(|| panic!("no Average line in: {table}"));
+    let got = number(&table, "Average", 0);
     assert!((got - chosen.max(before)).abs() < 1e-3, "{got} vs {out}");
 }
