@@ -138,10 +138,8 @@ fn choose(
             // The first best in grid order: ties go to the lower threshold.
             let top = at_eps
                 .iter()
-                .fold(None::<&&(f64, f64, Summary)>, |b, p| match b {
-                    Some(b) if ap(b) >= ap(p) => Some(b),
-                    _ => Some(p),
-                });
+                .copied()
+                .reduce(|b, p| if ap(p) > ap(b) { p } else { b });
             if let Some(p) = top.filter(|p| ap(p) >= 0.0) {
                 thresh[c] = p.1;
                 sum += ap(p);
