@@ -102,6 +102,12 @@ pub fn save(
             .map_err(|e| anyhow::anyhow!("serialising the optimizer: {e}"))?;
         fsio::write_atomic(&dir.join("optimizer.bin"), &bytes)?;
     }
+    save_info(dir, info)
+}
+
+/// Rewrites `model.json` of folder `dir` alone (settings chosen after
+/// training, `partseg tune`), atomically.
+pub fn save_info(dir: &Path, info: &ModelInfo) -> Result<()> {
     fsio::write_json(&dir.join("model.json"), info)
 }
 

@@ -384,22 +384,24 @@ impl NetConfig {
             ("roi.mask_thresh", r.mask_thresh),
             ("roi.score_thresh", r.score_thresh),
             ("roi.nms", r.nms),
-        ] {
+        ]
+        .into_iter()
+        .chain(
+            r.class_sibling_thresh
+                .iter()
+                .map(|&v| ("roi.class_sibling_thresh", v)),
+        ) {
             ensure!(
                 (0.0..=1.0).contains(&v),
                 "{name} must lie in [0, 1], not {v}"
             );
         }
-        let t = &r.class_sibling_thresh;
+        let t = r.class_sibling_thresh.len();
         ensure!(
-            t.is_empty() || t.len() == self.num_classes,
-            "roi.class_sibling_thresh needs one threshold per class ({}), not {}",
-            self.num_classes,
-            t.len()
+            t == 0 || t == self.num_classes,
+            "roi.class_sibling_thresh needs one threshold per class ({}), not {t}",
+            self.num_classes
         );
-        if let Some(v) = t.iter().find(|v| !(0.0..=1.0).contains(*v)) {
-            anyhow::bail!("roi.class_sibling_thresh: {v} does not lie in [0, 1]");
-        }
         for (name, v) in [
             ("roi.mask_margin", r.mask_margin),
             ("roi.sibling_weight", r.sibling_weight),

@@ -268,6 +268,13 @@ fn train_segment_resume_and_clear_errors() {
     std::fs::write(fake.join("model.json"), info.to_string()).unwrap();
     let e = fails(&["segment", "--model", s(&fake), s(&img), "--out", s(&out2)]);
     assert!(e.contains("one threshold per class (1), not 2"), "{e}");
+    info["config"]["roi"]["class_sibling_thresh"] = serde_json::json!([4.0]);
+    std::fs::write(fake.join("model.json"), info.to_string()).unwrap();
+    let e = fails(&["segment", "--model", s(&fake), s(&img), "--out", s(&out2)]);
+    assert!(
+        e.contains("roi.class_sibling_thresh must lie in [0, 1]"),
+        "{e}"
+    );
     info["config"]["roi"]
         .as_object_mut()
         .unwrap()

@@ -87,9 +87,8 @@ pub fn run(args: Args) -> Result<()> {
     let (settings, _) = tuned.after;
     model.info.config.roi.aggregate_eps = settings.eps;
     model.info.config.roi.class_sibling_thresh = settings.thresh;
-    let path = args.model.join("model.json");
-    partseg_core::fsio::write_json(&path, &model.info)?;
-    println!("wrote {}", path.display());
+    checkpoint::save_info(&args.model, &model.info)?;
+    println!("wrote {}", args.model.join("model.json").display());
     Ok(())
 }
 
