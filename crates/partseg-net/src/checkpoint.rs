@@ -3,14 +3,16 @@
 //! training step) and `weights.safetensors`; training checkpoints add
 //! `optimizer.bin` (Adam moments) so that `--resume` continues exactly,
 //! and training with a validation set keeps its best model in `best/`.
-//! Every file is written atomically.
+//! Weights are 32-bit floats, or 16-bit in a compacted copy
+//! ([`Precision::Half`]); loading reads either. Every file is written
+//! atomically.
 
 use crate::config::NetConfig;
 use crate::model::PartNet;
 use anyhow::{bail, Context, Result};
 use burn::optim::ModuleOptimizer;
-use burn::store::{ModuleSnapshot, SafetensorsStore};
-use burn::tensor::Device;
+use burn::store::{FloatCastAdapter, ModuleSnapshot, SafetensorsStore};
+use burn::tensor::{DType, Device};
 use partseg_core::aggregate::Params;
 use partseg_core::coco::Category;
 use partseg_core::eval::ClassMetrics;
@@ -80,22 +82,35 @@ pub struct Model {
     pub info: ModelInfo,
 }
 
-/// Writes `net` and `info` (and `optim` when given) into folder `dir`.
+/// How `weights.safetensors` stores the weights.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Precision {
+    /// 32-bit floats: what training writes, so that `--resume` continues
+    /// exactly.
+    Full,
+    /// 16-bit floats (`partseg compact`): half the file, for a model to
+    /// ship; the network then runs on the rounded weights.
+    Half,
+}
+
+impl Precision {
+    fn dtype(self) -> DType {
+        match self {
+            Precision::Full => DType::F32,
+            Precision::Half => DType::F16,
+        }
+    }
+}
+
+/// Writes `net` and `info` (and `optim` when given) into folder `dir`,
+/// the weights at full precision.
 pub fn save(
     dir: &Path,
     net: &PartNet,
     info: &ModelInfo,
     optim: Option<&ModuleOptimizer>,
 ) -> Result<()> {
-    std::fs::create_dir_all(dir)
-        .with_context(|| format!("{}: cannot create the model folder", dir.display()))?;
-    let mut store = SafetensorsStore::from_bytes(None);
-    net.save_into(&mut store)
-        .map_err(|e| anyhow::anyhow!("serialising weights: {e}"))?;
-    let bytes = store
-        .get_bytes()
-        .map_err(|e| anyhow::anyhow!("serialising weights: {e}"))?;
-    fsio::write_atomic(&dir.join("weights.safetensors"), &bytes)?;
+    save_weights(dir, net, Precision::Full)?;
     if let Some(o) = optim {
         let bytes = o
             .into_bytes()
@@ -103,6 +118,21 @@ pub fn save(
         fsio::write_atomic(&dir.join("optimizer.bin"), &bytes)?;
     }
     save_info(dir, info)
+}
+
+/// Writes `weights.safetensors` of `net` into folder `dir` (created if
+/// need be) at `precision`.
+pub fn save_weights(dir: &Path, net: &PartNet, precision: Precision) -> Result<()> {
+    std::fs::create_dir_all(dir)
+        .with_context(|| format!("{}: cannot create the model folder", dir.display()))?;
+    let mut store =
+        SafetensorsStore::from_bytes(None).with_to_adapter(FloatCastAdapter::to(precision.dtype()));
+    net.save_into(&mut store)
+        .map_err(|e| anyhow::anyhow!("serialising weights: {e}"))?;
+    let bytes = store
+        .get_bytes()
+        .map_err(|e| anyhow::anyhow!("serialising weights: {e}"))?;
+    fsio::write_atomic(&dir.join("weights.safetensors"), &bytes)
 }
 
 /// Rewrites `model.json` of folder `dir` alone (settings chosen after
@@ -156,7 +186,9 @@ pub fn load(dir: &Path, device: &Device) -> Result<Model> {
     if !path.is_file() {
         bail!("{}: missing", path.display());
     }
-    let mut store = SafetensorsStore::from_file(&path);
+    // 16-bit files (compacted models) widen to the network's 32 bits.
+    let mut store =
+        SafetensorsStore::from_file(&path).with_from_adapter(FloatCastAdapter::to(DType::F32));
     let res = net
         .load_from(&mut store)
         .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
@@ -192,4 +224,63 @@ pub fn load_optimizer(dir: &Path, optim: ModuleOptimizer) -> Result<ModuleOptimi
     optim
         .from_bytes(burn::tensor::Bytes::from_bytes_vec(bytes))
         .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use burn::module::{Module, ModuleVisitor, Param};
+    use burn::tensor::{f16, Tensor};
+
+    /// Every float parameter of a net, in visiting order.
+    struct Values(Vec<Vec<f32>>);
+    impl ModuleVisitor for Values {
+        fn visit_float<const D: usize>(&mut self, p: &Param<Tensor<D>>) {
+            self.0
+                .push(p.val().into_data().try_to_vec::<f32>().unwrap());
+        }
+    }
+
+    fn values(net: &PartNet) -> Vec<Vec<f32>> {
+        let mut v = Values(Vec::new());
+        net.visit(&mut v);
+        v.0
+    }
+
+    #[test]
+    fn half_precision_weights_are_the_rounded_weights_in_half_the_file() {
+        let cfg = NetConfig::preset("tiny", 2, 3).unwrap();
+        let device = Device::flex();
+        let net = PartNet::new(&cfg, &device);
+        let cats = (1..=2)
+            .map(|id| Category {
+                id,
+                name: format!("c{id}"),
+                supercategory: None,
+            })
+            .collect();
+        let info = ModelInfo::new(cfg, cats, vec![3, 3]);
+        let dir = tempfile::tempdir().unwrap();
+        let (full, half) = (dir.path().join("full"), dir.path().join("half"));
+        save(&full, &net, &info, None).unwrap();
+        save_weights(&half, &net, Precision::Half).unwrap();
+        save_info(&half, &info).unwrap();
+        let size = |d: &Path| {
+            std::fs::metadata(d.join("weights.safetensors"))
+                .unwrap()
+                .len()
+        };
+        let ratio = size(&half) as f64 / size(&full) as f64;
+        assert!((0.45..0.55).contains(&ratio), "half / full size {ratio}");
+
+        let a = values(&load(&full, &device).unwrap().net);
+        let b = values(&load(&half, &device).unwrap().net);
+        assert_eq!(a.len(), b.len());
+        let mut changed = 0;
+        for (x, y) in a.iter().flatten().zip(b.iter().flatten()) {
+            assert_eq!(*y, f16::from_f32(*x).to_f32());
+            changed += usize::from(x != y);
+        }
+        assert!(changed > 0, "the weights were rounded");
+    }
 }

@@ -24,6 +24,8 @@ enum Command {
     Train(cmd::train::Args),
     /// Choose a model's aggregation settings on a validation set.
     Tune(cmd::tune::Args),
+    /// Copy a model with 16-bit weights (half the file).
+    Compact(cmd::compact::Args),
     /// Segment images with a trained model.
     Segment(cmd::segment::Args),
     /// COCO mask AP50 / AP75 / AP and mIoU per class.
@@ -48,6 +50,7 @@ fn main() {
         Command::Aggregate(a) => cmd::aggregate::run(a),
         Command::Train(a) => cmd::train::run(a),
         Command::Tune(a) => cmd::tune::run(a),
+        Command::Compact(a) => cmd::compact::run(a),
         Command::Segment(a) => cmd::segment::run(a),
         Command::Eval(a) => cmd::eval::run(a),
         Command::Import(a) => cmd::import::run(a),

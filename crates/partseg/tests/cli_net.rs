@@ -198,6 +198,30 @@ fn train_segment_resume_and_clear_errors() {
         .unwrap()
         .is_empty());
 
+    // A 16-bit copy: half the weights file, the same model.json, and it
+    // segments; the model's own folder is refused.
+    let e = fails(&["compact", "--model", s(&model), "--out", s(&model)]);
+    assert!(e.contains("folder of its own"), "{e}");
+    let small = tmp.path().join("small");
+    ok(&["compact", "--model", s(&model), "--out", s(&small)]);
+    let size = |d: &Path| {
+        std::fs::metadata(d.join("weights.safetensors"))
+            .unwrap()
+            .len()
+    };
+    assert!(size(&small) * 100 < size(&model) * 55);
+    assert_eq!(read(&small.join("model.json")), info);
+    let out4 = tmp.path().join("seg4");
+    ok(&[
+        &["segment", "--model", s(&small), s(&img), "--out", s(&out4)][..],
+        &only,
+    ]
+    .concat());
+    assert!(!read(&out4.join("results.json"))
+        .as_array()
+        .unwrap()
+        .is_empty());
+
     let out2 = tmp.path().join("seg2");
     let e = fails(&[
         "segment",
@@ -288,7 +312,7 @@ fn train_segment_resume_and_clear_errors() {
 
 /// The README's main job with the model the repository ships: it must load
 /// (its format is this build's) and segment a fresh scene well above
-/// chance. At commit time the seed-42 scene scored AP50 0.84; the floor
+/// chance. At commit time the seed-42 scene scored AP50 0.80; the floor
 /// catches a broken model file or an inference change that ruins it.
 #[test]
 fn the_shipped_model_runs_the_demo_and_finds_the_objects() {

@@ -1,6 +1,7 @@
 //! One module per subcommand, each with its clap `Args` and a `run`.
 
 pub mod aggregate;
+pub mod compact;
 pub mod decouple;
 pub mod demo;
 pub mod eval;
