@@ -310,26 +310,36 @@ fn train_segment_resume_and_clear_errors() {
     assert!(!out2.exists());
 }
 
-/// The README's main job with the model the repository ships: it must load
-/// (its format is this build's) and segment a fresh scene well above
-/// chance. At commit time the seed-42 scene scored AP50 0.80; the floor
-/// catches a broken model file or an inference change that ruins it.
+/// The README's main job with the models the repository ships (the six
+/// objects' `default` and the one-object ones): each must load (its format
+/// is this build's) and segment a fresh scene of its objects well above
+/// chance. At commit time the seed-42 scenes scored AP50 0.60 (wrench) to
+/// 0.88 (handle), 0.80 for `default`; the floor catches a broken model
+/// file or an inference change that ruins one.
 #[test]
-fn the_shipped_model_runs_the_demo_and_finds_the_objects() {
-    let tmp = tempfile::tempdir().unwrap();
-    let model = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/default");
-    let out = ok(&[
-        "demo",
-        "--model",
-        s(&model),
-        "--seed",
-        "42",
-        "--out",
-        s(tmp.path()),
-    ]);
-    let ap50 = number(&out, "AP50 ", 0);
-    assert!(ap50 >= 0.3, "AP50 {ap50} on the seed-42 scene");
-    assert!(tmp.path().join("scene.overlay.png").is_file());
+fn the_shipped_models_run_the_demo_and_find_the_objects() {
+    let models = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models");
+    let mut names: Vec<String> = std::fs::read_dir(&models)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    assert!(names.contains(&"default".to_string()), "{names:?}");
+    for name in names {
+        let tmp = tempfile::tempdir().unwrap();
+        let out = ok(&[
+            "demo",
+            "--model",
+            s(&models.join(&name)),
+            "--seed",
+            "42",
+            "--out",
+            s(tmp.path()),
+        ]);
+        let ap50 = number(&out, "AP50 ", 0);
+        assert!(ap50 >= 0.3, "{name}: AP50 {ap50} on the seed-42 scene");
+        assert!(tmp.path().join("scene.overlay.png").is_file());
+    }
 }
 
 /// `tune` on a copy of the shipped model: what it reports as chosen is what
