@@ -186,17 +186,26 @@ fn train_segment_resume_and_clear_errors() {
         .iter()
         .all(|r| r["file_name"] == "000000.png"));
     // `--objects` reaches segment (what it does: partseg-net's tests/only.rs).
-    let out3 = tmp.path().join("seg3");
-    let only = ["--objects", "l-connector", "--score", "0"];
-    ok(&[
-        &["segment", "--model", s(&model), s(&img), "--out", s(&out3)][..],
-        &only,
-    ]
-    .concat());
-    assert!(!read(&out3.join("results.json"))
-        .as_array()
-        .unwrap()
-        .is_empty());
+    let segments_restricted = |model: &Path, out: &str| {
+        let out = tmp.path().join(out);
+        ok(&[
+            "segment",
+            "--model",
+            s(model),
+            s(&img),
+            "--out",
+            s(&out),
+            "--objects",
+            "l-connector",
+            "--score",
+            "0",
+        ]);
+        assert!(!read(&out.join("results.json"))
+            .as_array()
+            .unwrap()
+            .is_empty());
+    };
+    segments_restricted(&model, "seg3");
 
     // A 16-bit copy: half the weights file, the same model.json, and it
     // segments; the model's own folder is refused.
@@ -211,16 +220,7 @@ fn train_segment_resume_and_clear_errors() {
     };
     assert!(size(&small) * 100 < size(&model) * 55);
     assert_eq!(read(&small.join("model.json")), info);
-    let out4 = tmp.path().join("seg4");
-    ok(&[
-        &["segment", "--model", s(&small), s(&img), "--out", s(&out4)][..],
-        &only,
-    ]
-    .concat());
-    assert!(!read(&out4.join("results.json"))
-        .as_array()
-        .unwrap()
-        .is_empty());
+    segments_restricted(&small, "seg4");
 
     let out2 = tmp.path().join("seg2");
     let e = fails(&[
