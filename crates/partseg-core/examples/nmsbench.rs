@@ -33,9 +33,9 @@ fn main() {
         })
         .collect();
     let scores: Vec<f64> = (0..boxes.len()).map(|_| rng.gen()).collect();
-    let kept = nms(&boxes, &scores, 0.7);
+    let kept = nms(&boxes, &scores, 0.7, usize::MAX);
     let t = median_secs(15, || {
-        std::hint::black_box(nms(&boxes, &scores, 0.7));
+        std::hint::black_box(nms(&boxes, &scores, 0.7, usize::MAX));
     });
     println!(
         "nms 0.7, {} boxes: {:.1} ms, {} kept (median of 15)",

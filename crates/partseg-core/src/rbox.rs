@@ -361,8 +361,10 @@ pub fn iou(a: &RBox, b: &RBox) -> f64 {
 /// Greedy rotated non-maximum suppression, as detectron2's `nms_rotated`:
 /// visiting boxes by descending score (NaN scores last, ties in index order),
 /// keep a box unless its IoU with an already kept box exceeds `thresh`.
-/// Returns the kept indices by descending score. Panics if the slices differ
-/// in length (a caller's bug, not user input).
+/// Returns the kept indices by descending score, the first `max_keep` of
+/// them: the visit stops there, since the boxes after them rank below
+/// (callers that truncate the result anyway skip that work). Panics if the
+/// slices differ in length (a caller's bug, not user input).
 ///
 /// Corners and bounds are computed once per box, not once per pair; image
 /// coordinates are small enough for f64 that the centring [`iou`] does is not
@@ -370,7 +372,7 @@ pub fn iou(a: &RBox, b: &RBox) -> f64 {
 /// a box is compared only with kept boxes whose bounds meet its own: a dense
 /// scene's 4 000 proposals a level keep ~1 500, and comparing each with every
 /// kept one cost 40–60 ms.
-pub fn nms(boxes: &[RBox], scores: &[f64], thresh: f64) -> Vec<usize> {
+pub fn nms(boxes: &[RBox], scores: &[f64], thresh: f64, max_keep: usize) -> Vec<usize> {
     assert_eq!(boxes.len(), scores.len(), "nms: one score per box");
     let key = |i: usize| {
         if scores[i].is_nan() {
@@ -404,6 +406,9 @@ pub fn nms(boxes: &[RBox], scores: &[f64], thresh: f64) -> Vec<usize> {
         BoundsGrid::new(&prepared, median)
     });
     for i in order {
+        if keep.len() >= max_keep {
+            break;
+        }
         let p = &prepared[i];
         // A kept box filed under several of the cells `p` touches is
         // tested once; boxes whose bounds miss `p`'s have an IoU of 0.
@@ -687,7 +692,17 @@ mod tests {
                         want.push(i);
                     }
                 }
-                assert_eq!(nms(&boxes, &scores, thresh), want, "thresh {thresh}");
+                assert_eq!(
+                    nms(&boxes, &scores, thresh, usize::MAX),
+                    want,
+                    "thresh {thresh}"
+                );
+                let k = want.len() / 2;
+                assert_eq!(
+                    nms(&boxes, &scores, thresh, k),
+                    want[..k],
+                    "thresh {thresh}, {k}"
+                );
             }
         }
     }
@@ -745,8 +760,10 @@ mod tests {
         ];
         let scores = [0.5, 0.9, 0.8, f64::NAN];
         // Box 3 crosses box 1 (IoU ≈ 16/64 < 0.5), so it stays, last.
-        assert_eq!(nms(&boxes, &scores, 0.5), vec![1, 2, 3]);
-        assert_eq!(nms(&boxes, &scores, 0.1), vec![1, 2]);
+        assert_eq!(nms(&boxes, &scores, 0.5, usize::MAX), vec![1, 2, 3]);
+        assert_eq!(nms(&boxes, &scores, 0.5, 2), vec![1, 2]);
+        assert_eq!(nms(&boxes, &scores, 0.5, 0), Vec::<usize>::new());
+        assert_eq!(nms(&boxes, &scores, 0.1, usize::MAX), vec![1, 2]);
     }
 
     #[test]

@@ -769,8 +769,7 @@ pub fn detect(
     let boxes: Vec<RBox> = cands.iter().map(|c| c.3).collect();
     let sc: Vec<f64> = cands.iter().map(|c| c.2).collect();
     // Best first (nms' order).
-    let mut kept = nms(&boxes, &sc, cfg.roi.nms);
-    kept.truncate(cfg.roi.max_detections);
+    let kept = nms(&boxes, &sc, cfg.roi.nms, cfg.roi.max_detections);
     if kept.is_empty() {
         return Vec::new();
     }

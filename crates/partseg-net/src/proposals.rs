@@ -29,7 +29,7 @@ pub fn proposals(
     // Levels are independent until the final ranking: one task each.
     let mut all: Vec<(RBox, f32)> = levels
         .par_iter()
-        .flat_map_iter(|lv| level_proposals(lv, pre_nms, nms_thresh))
+        .flat_map_iter(|lv| level_proposals(lv, pre_nms, post_nms, nms_thresh))
         .collect();
     all.sort_by(|a, b| b.1.total_cmp(&a.1));
     all.truncate(post_nms);
@@ -59,8 +59,15 @@ where
     proposals(&levels, pre_nms, post_nms, nms_thresh)
 }
 
-/// The `pre_nms` best anchors of one level, decoded and suppressed.
-fn level_proposals(lv: &LevelOutput, pre_nms: usize, nms_thresh: f64) -> Vec<(RBox, f32)> {
+/// The `pre_nms` best anchors of one level, decoded and suppressed; at
+/// most `post_nms` survive (no more of one level can reach the final
+/// `post_nms`).
+fn level_proposals(
+    lv: &LevelOutput,
+    pre_nms: usize,
+    post_nms: usize,
+    nms_thresh: f64,
+) -> Vec<(RBox, f32)> {
     let mut order: Vec<usize> = (0..lv.logits.len()).collect();
     let k = pre_nms.min(order.len());
     if k == 0 {
@@ -79,7 +86,7 @@ fn level_proposals(lv: &LevelOutput, pre_nms: usize, nms_thresh: f64) -> Vec<(RB
             scores.push(lv.logits[i] as f64);
         }
     }
-    nms(&boxes, &scores, nms_thresh)
+    nms(&boxes, &scores, nms_thresh, post_nms)
         .into_iter()
         .map(|i| (boxes[i], scores[i] as f32))
         .collect()
