@@ -54,6 +54,7 @@ pub struct TrainOptions {
     pub weight_decay: f64,
     pub clip_norm: f32,
     pub warmup: usize,
+    pub schedule: Schedule,
     pub seed: u64,
     /// Validate (and checkpoint) every this many steps; 0 = only at the end.
     pub val_every: usize,
@@ -69,6 +70,7 @@ impl Default for TrainOptions {
             weight_decay: 1e-4,
             clip_norm: 10.0,
             warmup: 200,
+            schedule: Schedule::Step,
             seed: 0,
             val_every: 500,
         }
@@ -100,16 +102,48 @@ pub trait Observer {
 pub struct Quiet;
 impl Observer for Quiet {}
 
+/// How the learning rate falls after warm-up, as the run goes from its
+/// start to its end (`steps`, or the time limit, whichever comes first).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Schedule {
+    /// ×0.1 from 80% of the way on.
+    Step,
+    /// Straight down to 0 at the end.
+    Linear,
+}
+
+impl std::str::FromStr for Schedule {
+    type Err = String;
+    fn from_str(s: &str) -> std::result::Result<Schedule, String> {
+        match s {
+            "step" => Ok(Schedule::Step),
+            "linear" => Ok(Schedule::Linear),
+            _ => Err(format!("unknown schedule {s:?} (step or linear)")),
+        }
+    }
+}
+
+/// How far into the run `step` and `elapsed` are, in [0, 1]: by steps or
+/// by the time limit, whichever is further — a run cut by `--minutes`
+/// still gets its low-rate phase.
+fn progress(o: &TrainOptions, step: usize, elapsed: Duration) -> f64 {
+    let by_steps = step as f64 / o.steps.max(1) as f64;
+    let by_time = o
+        .time_limit
+        .map_or(0.0, |l| elapsed.as_secs_f64() / l.as_secs_f64());
+    by_steps.max(by_time).min(1.0)
+}
+
 /// The learning rate at `step`, `elapsed` into this run: warm-up, then
-/// ×0.1 from 80% of the steps or of the time limit, whichever comes
-/// first — a run cut by `--minutes` still gets its low-rate phase.
+/// the schedule.
 fn lr_at(o: &TrainOptions, step: usize, elapsed: Duration) -> f64 {
     let warm = ((step + 1) as f64 / o.warmup.max(1) as f64).min(1.0);
-    let late_step = step as f64 >= 0.8 * o.steps as f64;
-    let late_time = o
-        .time_limit
-        .is_some_and(|l| elapsed.as_secs_f64() >= 0.8 * l.as_secs_f64());
-    let decay = if late_step || late_time { 0.1 } else { 1.0 };
+    let t = progress(o, step, elapsed);
+    let decay = match o.schedule {
+        Schedule::Step if t >= 0.8 => 0.1,
+        Schedule::Step => 1.0,
+        Schedule::Linear => 1.0 - t,
+    };
     o.lr * warm * decay
 }
 
@@ -357,5 +391,29 @@ mod tests {
             ..o
         };
         assert_eq!(lr_at(&no_limit, 300, Duration::from_secs(10_000)), 1.0);
+    }
+
+    #[test]
+    fn linear_schedule_falls_to_zero_at_the_steps_or_the_time_limit() {
+        let o = TrainOptions {
+            steps: 1000,
+            warmup: 100,
+            lr: 1.0,
+            schedule: Schedule::Linear,
+            time_limit: Some(Duration::from_secs(100)),
+            ..TrainOptions::default()
+        };
+        let at = |step, secs| lr_at(&o, step, Duration::from_secs(secs));
+        assert!(
+            (at(49, 0) - 0.5 * 0.951).abs() < 1e-12,
+            "warm-up times the fall"
+        );
+        assert!((at(500, 10) - 0.5).abs() < 1e-12, "half the steps");
+        assert!(
+            (at(300, 75) - 0.25).abs() < 1e-12,
+            "three quarters of the time"
+        );
+        assert_eq!(at(1000, 10), 0.0);
+        assert_eq!(at(10, 200), 0.0, "past the time limit");
     }
 }

@@ -10,7 +10,9 @@ use partseg_core::eval::Summary;
 use partseg_net::checkpoint::{load_info, ModelInfo};
 use partseg_net::config::NetConfig;
 use partseg_net::data::load_train_set;
-use partseg_net::train::{load_val_set, Observer, StepReport, TrainOptions, Trainer, BEST};
+use partseg_net::train::{
+    load_val_set, Observer, Schedule, StepReport, TrainOptions, Trainer, BEST,
+};
 use std::path::PathBuf;
 use std::time::Duration;
 
@@ -40,6 +42,10 @@ pub struct Args {
     /// Adam learning rate after warm-up.
     #[arg(long, default_value_t = 2e-3)]
     pub lr: f64,
+    /// How the learning rate falls after warm-up: step (×0.1 for the last
+    /// 20% of the run) or linear (down to 0 at the end).
+    #[arg(long, default_value = "step")]
+    pub schedule: Schedule,
     /// Validate and write the model every this many steps (0: at the end only).
     #[arg(long, default_value_t = 500)]
     pub val_every: usize,
@@ -128,6 +134,7 @@ pub fn run(args: Args) -> Result<()> {
         time_limit: args.minutes.map(|m| Duration::from_secs_f64(m * 60.0)),
         batch: args.batch,
         lr: args.lr,
+        schedule: args.schedule,
         val_every: args.val_every,
         seed: args.seed,
         ..TrainOptions::default()
