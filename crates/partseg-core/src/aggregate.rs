@@ -60,6 +60,7 @@
 //! instances are made as above.
 
 use crate::mask::Mask;
+use rayon::prelude::*;
 use std::collections::{BTreeMap, HashMap};
 
 /// One predicted part, in image pixels.
@@ -272,7 +273,9 @@ pub fn hungarian(parts: &[PartPred], p: &HungarianParams) -> Vec<Instance> {
 }
 
 /// Instances from groups of part indices, `caps[i]` being the most parts of
-/// i's object (module docs).
+/// i's object (module docs). Groups are independent and each instance's
+/// union and closing is most of aggregation's time, so they are built
+/// across the cores (in group order).
 fn instances(
     parts: &[PartPred],
     groups: &[Vec<usize>],
@@ -281,7 +284,7 @@ fn instances(
     drop_unpaired: bool,
 ) -> Vec<Instance> {
     groups
-        .iter()
+        .par_iter()
         .filter(|g| !drop_unpaired || g.len() > 1 || caps[g[0]] == 1)
         .map(|g| {
             let mut inst = make_instance(parts, g.clone(), close_radius);
