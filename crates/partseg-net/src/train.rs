@@ -70,7 +70,7 @@ impl Default for TrainOptions {
             weight_decay: 1e-4,
             clip_norm: 10.0,
             warmup: 200,
-            schedule: Schedule::Step,
+            schedule: Schedule::Linear,
             seed: 0,
             val_every: 500,
         }
@@ -104,6 +104,12 @@ impl Observer for Quiet {}
 
 /// How the learning rate falls after warm-up, as the run goes from its
 /// start to its end (`steps`, or the time limit, whichever comes first).
+///
+/// Why linear is the default: a 60-minute one-object T-screw run with it
+/// was ahead of the step schedule's at every validation from step 2000 on
+/// (0.609 vs 0.531 AP50 at 2000, 0.779 vs 0.697 at 6000) and ended at a
+/// test-set AP50 / AP75 / mIoU of 0.835 / 0.631 / 0.764 against 0.811 /
+/// 0.595 / 0.743 (8179 and 7873 steps; one run each).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Schedule {
     /// ×0.1 from 80% of the way on.
@@ -373,11 +379,12 @@ mod tests {
     use super::*;
 
     #[test]
-    fn learning_rate_warms_up_then_decays_by_steps_or_time() {
+    fn step_schedule_warms_up_then_decays_by_steps_or_time() {
         let o = TrainOptions {
             steps: 1000,
             warmup: 100,
             lr: 1.0,
+            schedule: Schedule::Step,
             time_limit: Some(Duration::from_secs(100)),
             ..TrainOptions::default()
         };

@@ -42,9 +42,10 @@ pub struct Args {
     /// Adam learning rate after warm-up.
     #[arg(long, default_value_t = 2e-3)]
     pub lr: f64,
-    /// How the learning rate falls after warm-up: step (×0.1 for the last
-    /// 20% of the run) or linear (down to 0 at the end).
-    #[arg(long, default_value = "step")]
+    /// How the learning rate falls after warm-up: linear (down to 0 at the
+    /// end of the run) or step (×0.1 for the last 20%, the schedule of the
+    /// shipped models but the T-screw's).
+    #[arg(long, default_value = "linear")]
     pub schedule: Schedule,
     /// Validate and write the model every this many steps (0: at the end only).
     #[arg(long, default_value_t = 500)]
