@@ -231,6 +231,12 @@ impl PreparedBox {
         }
     }
 
+    /// The box's area.
+    #[inline]
+    pub fn area(&self) -> f64 {
+        self.area
+    }
+
     /// An upper bound of the IoU with `o`, 0 when the boxes do not overlap
     /// and NaN for NaN areas: the least of that of the axis-aligned bounds
     /// ([`iou_bound`]) and that of each box's own frame

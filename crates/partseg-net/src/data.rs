@@ -159,21 +159,63 @@ impl View {
         }
     }
 
+    /// Source pixel → output pixel (the inverse of [`View::source`]).
+    fn target(&self, x: i64, y: i64) -> (i64, i64) {
+        let s = self.s;
+        let (mut x, mut y) = (x - self.x0, y - self.y0);
+        for _ in 0..self.rot {
+            (x, y) = (y, s - 1 - x);
+        }
+        if self.flip {
+            x = s - 1 - x;
+        }
+        (x, y)
+    }
+
+    /// The output window that source window `win` lands on, clipped to
+    /// the crop; `None` when it misses the crop. Quarter turns and flips
+    /// map a rectangle of pixels onto one.
+    fn window(&self, win: Rect) -> Option<Rect> {
+        let (x0, y0) = (win.x0 as i64, win.y0 as i64);
+        let (x1, y1) = (win.x1() as i64, win.y1() as i64);
+        let (cx0, cy0) = (x0.max(self.x0), y0.max(self.y0));
+        let (cx1, cy1) = (x1.min(self.x0 + self.s), y1.min(self.y0 + self.s));
+        if cx0 >= cx1 || cy0 >= cy1 {
+            return None;
+        }
+        let a = self.target(cx0, cy0);
+        let b = self.target(cx1 - 1, cy1 - 1);
+        let (ox, oy) = (a.0.min(b.0) as u32, a.1.min(b.1) as u32);
+        let (w, h) = (
+            (a.0 - b.0).unsigned_abs() + 1,
+            (a.1 - b.1).unsigned_abs() + 1,
+        );
+        Some(Rect::new(ox, oy, w as u32, h as u32))
+    }
+
+    /// The view of `m`, read only where `m`'s window lands (a scene's part
+    /// is a small window of the image, and most miss the crop).
     fn mask(&self, m: &Mask) -> Mask {
         let s = self.s as u32;
-        Mask::from_fn(s, s, Rect::new(0, 0, s, s), |x, y| {
+        let Some(win) = self.window(m.window()) else {
+            return Mask::empty(s, s);
+        };
+        Mask::from_fn(s, s, win, |x, y| {
             let (sx, sy) = self.source(x as i64, y as i64);
             m.get(sx, sy)
         })
     }
 }
 
-/// Photometric jitter parameters of one sample.
-fn jitter(rng: &mut impl Rng) -> impl Fn(u8) -> u8 {
+/// Photometric jitter of one sample (gain, bias, gamma) as a table of
+/// the 256 grey levels.
+fn jitter(rng: &mut impl Rng) -> [u8; 256] {
     let gain: f32 = rng.gen_range(0.75..1.3);
     let bias: f32 = rng.gen_range(-25.0..25.0);
     let gamma: f32 = rng.gen_range(0.8..1.25);
-    move |v| ((255.0 * (v as f32 / 255.0).powf(gamma)) * gain + bias).clamp(0.0, 255.0) as u8
+    std::array::from_fn(|v| {
+        ((255.0 * (v as f32 / 255.0).powf(gamma)) * gain + bias).clamp(0.0, 255.0) as u8
+    })
 }
 
 /// An augmented `size × size` training sample of `scene` (see module docs).
@@ -196,7 +238,7 @@ pub fn augment(scene: &Scene, size: usize, rng: &mut impl Rng) -> TrainImage {
         for x in 0..s {
             let (sx, sy) = view.source(x, y);
             let v = if (0..w).contains(&sx) && (0..h).contains(&sy) {
-                tone(scene.image.get_pixel(sx as u32, sy as u32)[0])
+                tone[scene.image.get_pixel(sx as u32, sy as u32)[0] as usize]
             } else {
                 0
             };
@@ -288,6 +330,40 @@ mod tests {
             flip: false,
         };
         assert_eq!(view.mask(&m).pixels().next(), Some((1, 6)));
+    }
+
+    #[test]
+    fn a_view_reads_the_same_pixels_as_a_scan_of_the_whole_crop() {
+        // Windows inside, across and beyond the crop's edges, every turn.
+        let blob = |win: Rect| Mask::from_fn(50, 40, win, |x, y| (x * 7 + y * 3) % 5 != 0);
+        let masks = [
+            blob(Rect::new(12, 9, 9, 6)),
+            blob(Rect::new(0, 0, 14, 30)),
+            blob(Rect::new(30, 25, 20, 15)),
+            blob(Rect::new(44, 0, 6, 8)),
+        ];
+        for rot in 0..4 {
+            for flip in [false, true] {
+                let view = View {
+                    x0: 8,
+                    y0: 5,
+                    s: 30,
+                    rot,
+                    flip,
+                };
+                for m in &masks {
+                    let scan = Mask::from_fn(30, 30, Rect::new(0, 0, 30, 30), |x, y| {
+                        let (sx, sy) = view.source(x as i64, y as i64);
+                        m.get(sx, sy)
+                    });
+                    assert_eq!(view.mask(m), scan, "rot {rot} flip {flip} {:?}", m.window());
+                }
+                for (x, y) in [(8, 5), (37, 34), (20, 11)] {
+                    let (tx, ty) = view.target(x, y);
+                    assert_eq!(view.source(tx, ty), (x, y));
+                }
+            }
+        }
     }
 
     #[test]

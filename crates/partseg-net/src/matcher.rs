@@ -58,6 +58,12 @@ pub fn match_boxes(
                         continue;
                     }
                     seen[j] = i;
+                    // The IoU is at most the ratio of the areas: most
+                    // anchors are of another size than a given part.
+                    let (a, g) = (f.area(), gf[j].area());
+                    if a.min(g) < lo * a.max(g) {
+                        continue;
+                    }
                     if f.iou_upper(&gf[j]) >= lo {
                         let v = iou(b, &gts[j]);
                         if v > 0.0 && v >= lo {
