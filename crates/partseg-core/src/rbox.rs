@@ -231,12 +231,6 @@ impl PreparedBox {
         }
     }
 
-    /// The box's area.
-    #[inline]
-    pub fn area(&self) -> f64 {
-        self.area
-    }
-
     /// An upper bound of the IoU with `o`, 0 when the boxes do not overlap
     /// and NaN for NaN areas: the least of that of the axis-aligned bounds
     /// ([`iou_bound`]) and that of each box's own frame
@@ -253,13 +247,25 @@ impl PreparedBox {
         aabb.min(inter / (self.area + o.area - inter))
     }
 
-    /// Whether the IoU exceeds `thresh`, clipping only when its upper
-    /// bounds do: first min / max of the areas (the IoU when one box holds
-    /// the other), then [`PreparedBox::iou_upper`]. NaN areas fail the
-    /// test and are never suppressed, as with iou().
-    fn iou_exceeds(&self, o: &PreparedBox, thresh: f64) -> bool {
+    /// Whether the IoU with `o` can reach `t` (a test of upper bounds, no
+    /// clipping), cheapest bound first: min / max of the areas (the IoU
+    /// when one box holds the other; most anchors are of another size than
+    /// a given part), then the axis-aligned bounds', then the side covers'
+    /// ([`PreparedBox::iou_upper`]). NaN areas never reach.
+    pub fn may_reach(&self, o: &PreparedBox, t: f64) -> bool {
         let (lo, hi) = (self.area.min(o.area), self.area.max(o.area));
-        lo > thresh * hi && self.iou_upper(o) > thresh && self.iou(o) > thresh
+        let covers = || {
+            let inter = self.side_cover(o).min(o.side_cover(self));
+            inter / (self.area + o.area - inter)
+        };
+        lo >= t * hi && iou_bound(&self.bounds, self.area, &o.bounds, o.area) >= t && covers() >= t
+    }
+
+    /// Whether the IoU exceeds `thresh`, clipping only when its upper
+    /// bounds may ([`PreparedBox::may_reach`]). NaN areas fail the test
+    /// and are never suppressed, as with iou().
+    fn iou_exceeds(&self, o: &PreparedBox, thresh: f64) -> bool {
+        self.may_reach(o, thresh) && self.iou(o) > thresh
     }
 
     /// Whether the axis-aligned bounds meet (touching included).

@@ -24,7 +24,7 @@ pub enum Label {
 /// anchor overlaps well still get a positive).
 ///
 /// Exact IoUs (polygon clipping) are computed only where they can matter:
-/// for pairs whose IoU bound ([`PreparedBox::iou_upper`]) reaches `lo`,
+/// for pairs whose IoU bounds may reach `lo` ([`PreparedBox::may_reach`]),
 /// and, for the few ground truths that no box reaches `lo` with, for all
 /// their overlapping boxes. The labels are those of computing every IoU.
 pub fn match_boxes(
@@ -58,13 +58,7 @@ pub fn match_boxes(
                         continue;
                     }
                     seen[j] = i;
-                    // The IoU is at most the ratio of the areas: most
-                    // anchors are of another size than a given part.
-                    let (a, g) = (f.area(), gf[j].area());
-                    if a.min(g) < lo * a.max(g) {
-                        continue;
-                    }
-                    if f.iou_upper(&gf[j]) >= lo {
+                    if f.may_reach(&gf[j], lo) {
                         let v = iou(b, &gts[j]);
                         if v > 0.0 && v >= lo {
                             out.push((j, v));
@@ -94,7 +88,7 @@ pub fn match_boxes(
             }
         }
         for j in (0..gts.len()).filter(|&j| top[j] < lo) {
-            claim_best(boxes, &gts[j], &gf[j], j, &mut labels);
+            claim_best(boxes, &gts[j], j, &mut labels);
         }
     }
     labels
@@ -118,12 +112,15 @@ fn threshold(pairs: impl Iterator<Item = (usize, f64)>, hi: f64, lo: f64) -> Lab
 }
 
 /// Marks the boxes with the highest IoU > 0 with ground truth `j` as its
-/// positives.
-fn claim_best(boxes: &[RBox], gt: &RBox, gf: &PreparedBox, j: usize, labels: &mut [Label]) {
+/// positives. Clips only the boxes whose circumscribed circle meets the
+/// ground truth's: the others cannot overlap it.
+fn claim_best(boxes: &[RBox], gt: &RBox, j: usize, labels: &mut [Label]) {
+    let radius = |b: &RBox| 0.5 * b.w.hypot(b.h);
     let ious: Vec<f64> = boxes
         .par_iter()
         .map(|b| {
-            if PreparedBox::new(b).iou_upper(gf) > 0.0 {
+            let reach = radius(b) + radius(gt);
+            if (b.cx - gt.cx).hypot(b.cy - gt.cy) <= reach {
                 iou(b, gt)
             } else {
                 0.0
