@@ -1,6 +1,6 @@
-//! The training loop: Adam with warm-up and step decay, per-tensor
-//! gradient-norm clipping, batches from a producer thread
-//! ([`crate::data::batches`]) whose images run side by side
+//! The training loop: Adam with warm-up and a falling learning rate
+//! ([`Schedule`]), per-tensor gradient-norm clipping, batches from a
+//! producer thread ([`crate::data::batches`]) whose images run side by side
 //! ([`batch_gradients`]), validation AP every `val_every` steps,
 //! checkpoints (weights + optimizer state) that `resume` continues from.
 //!
@@ -9,7 +9,8 @@
 //! batches of 2–4 crops, Adam at 5e-3 diverges. 2e-3 (a 200-step linear
 //! warm-up, ×0.1 at 80% of the run, decay 1e-4) beat 1e-3 in a 12-minute
 //! run on the L-connector (instance AP50 0.17 vs 0.13, part AP50 0.63 vs
-//! 0.55 at ~800 steps), so it is the default.
+//! 0.55 at ~800 steps), so it is the default; the linear schedule that
+//! has since replaced the ×0.1 step is measured at [`Schedule`].
 
 use crate::checkpoint::{self, Model, ModelInfo};
 use crate::config::NetConfig;
