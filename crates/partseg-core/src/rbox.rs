@@ -254,11 +254,9 @@ impl PreparedBox {
     /// ([`PreparedBox::iou_upper`]). NaN areas never reach.
     pub fn may_reach(&self, o: &PreparedBox, t: f64) -> bool {
         let (lo, hi) = (self.area.min(o.area), self.area.max(o.area));
-        let covers = || {
-            let inter = self.side_cover(o).min(o.side_cover(self));
-            inter / (self.area + o.area - inter)
-        };
-        lo >= t * hi && iou_bound(&self.bounds, self.area, &o.bounds, o.area) >= t && covers() >= t
+        lo >= t * hi
+            && iou_bound(&self.bounds, self.area, &o.bounds, o.area) >= t
+            && self.iou_upper(o) >= t
     }
 
     /// Whether the IoU exceeds `thresh`, clipping only when its upper
