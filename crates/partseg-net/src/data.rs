@@ -176,15 +176,13 @@ impl View {
     /// the crop; `None` when it misses the crop. Quarter turns and flips
     /// map a rectangle of pixels onto one.
     fn window(&self, win: Rect) -> Option<Rect> {
-        let (x0, y0) = (win.x0 as i64, win.y0 as i64);
-        let (x1, y1) = (win.x1() as i64, win.y1() as i64);
-        let (cx0, cy0) = (x0.max(self.x0), y0.max(self.y0));
-        let (cx1, cy1) = (x1.min(self.x0 + self.s), y1.min(self.y0 + self.s));
-        if cx0 >= cx1 || cy0 >= cy1 {
+        let crop = Rect::new(self.x0 as u32, self.y0 as u32, self.s as u32, self.s as u32);
+        let c = win.intersect(&crop);
+        if c.is_empty() {
             return None;
         }
-        let a = self.target(cx0, cy0);
-        let b = self.target(cx1 - 1, cy1 - 1);
+        let a = self.target(c.x0 as i64, c.y0 as i64);
+        let b = self.target(c.x1() as i64 - 1, c.y1() as i64 - 1);
         let (ox, oy) = (a.0.min(b.0) as u32, a.1.min(b.1) as u32);
         let (w, h) = (
             (a.0 - b.0).unsigned_abs() + 1,

@@ -116,11 +116,11 @@ fn threshold(pairs: impl Iterator<Item = (usize, f64)>, hi: f64, lo: f64) -> Lab
 /// ground truth's: the others cannot overlap it.
 fn claim_best(boxes: &[RBox], gt: &RBox, j: usize, labels: &mut [Label]) {
     let radius = |b: &RBox| 0.5 * b.w.hypot(b.h);
+    let gt_radius = radius(gt);
     let ious: Vec<f64> = boxes
         .par_iter()
         .map(|b| {
-            let reach = radius(b) + radius(gt);
-            if (b.cx - gt.cx).hypot(b.cy - gt.cy) <= reach {
+            if (b.cx - gt.cx).hypot(b.cy - gt.cy) <= radius(b) + gt_radius {
                 iou(b, gt)
             } else {
                 0.0
