@@ -6,7 +6,6 @@
 //! proportion to their own size, not the image's. Pixel `(x, y)` covers the
 //! square `[x, x+1) × [y, y+1)`; its centre is `(x + 0.5, y + 0.5)`.
 
-use imageproc::distance_transform::Norm;
 use imageproc::region_labelling::{connected_components, Connectivity};
 
 /// An axis-aligned pixel rectangle `[x0, x0+w) × [y0, y0+h)`.
@@ -285,26 +284,33 @@ impl Mask {
         }
     }
 
-    fn combine(&self, o: &Mask, win: Rect, op: impl Fn(bool, bool) -> bool) -> Mask {
+    /// `op` of the two masks' bytes over `win` (both copied into it by
+    /// rows: no per-pixel window lookups).
+    fn combine(&self, o: &Mask, win: Rect, op: impl Fn(u8, u8) -> u8) -> Mask {
         assert!(
             self.width == o.width && self.height == o.height,
             "image sizes differ"
         );
-        Mask::from_fn(self.width, self.height, win, |x, y| {
-            op(self.get(x as i64, y as i64), o.get(x as i64, y as i64))
-        })
+        let (a, b) = (self.crop(win), o.crop(win));
+        let bits = a
+            .bits
+            .iter()
+            .zip(&b.bits)
+            .map(|(&p, &q)| op(p, q))
+            .collect();
+        a.in_window(a.win, bits)
     }
     /// Pixels in either mask.
     pub fn or(&self, o: &Mask) -> Mask {
-        self.combine(o, self.win.union(&o.win), |a, b| a || b)
+        self.combine(o, self.win.union(&o.win), |a, b| a | b)
     }
     /// Pixels in both masks.
     pub fn and(&self, o: &Mask) -> Mask {
-        self.combine(o, self.win.intersect(&o.win), |a, b| a && b)
+        self.combine(o, self.win.intersect(&o.win), |a, b| a & b)
     }
     /// Pixels of `self` not in `o`.
     pub fn and_not(&self, o: &Mask) -> Mask {
-        self.combine(o, self.win, |a, b| a && !b)
+        self.combine(o, self.win, |a, b| a & (b ^ 1))
     }
 
     /// The window plus a margin as a grayscale image (255 = set), with its origin.
@@ -322,31 +328,74 @@ impl Mask {
         });
         (img, win)
     }
-    fn with_gray_at(&self, img: &image::GrayImage, win: Rect) -> Mask {
-        Mask::from_window(self.width, self.height, win, img.as_raw().clone()).tight()
-    }
-
-    /// Morphological dilation by a disc of radius `r` (Euclidean).
+    /// Morphological dilation by a disc of radius `r` (Euclidean: the
+    /// offsets with dx² + dy² ≤ r², imageproc's `Norm::L2` rule).
+    ///
+    /// Why by rows and not imageproc's distance transform: the disc is one
+    /// run of half-width ⌊√(r² − dy²)⌋ per row offset dy, so a pixel is set
+    /// when some row in reach has a set pixel within its run — two
+    /// prefix-sum reads per (pixel, dy). For the radii used (1–3) that is
+    /// several times faster, and aggregation closes every instance it makes.
     pub fn dilate(&self, r: u32) -> Mask {
-        if r == 0 || self.is_empty() {
+        let Some(bb) = self.bbox() else {
+            return self.clone();
+        };
+        if r == 0 {
             return self.clone();
         }
-        let (img, win) = self.padded_gray(r);
-        self.with_gray_at(&imageproc::morphology::dilate(&img, Norm::L2, r as u8), win)
+        let win = bb.grow(r, self.width, self.height);
+        let runs = RowRuns::new(self, bb, win, r);
+        let mut bits = vec![0u8; win.area() as usize];
+        for (oy, out) in bits.chunks_mut(win.w as usize).enumerate() {
+            for (dy, &k) in runs.reach.iter().enumerate() {
+                if let Some(row) = runs.row(win.y0 + oy as u32 + dy as u32, r) {
+                    let (lo, hi) = (&row[r as usize - k..], &row[r as usize + k + 1..]);
+                    for ((o, &a), &b) in out.iter_mut().zip(lo).zip(hi) {
+                        *o |= (b > a) as u8;
+                    }
+                }
+            }
+        }
+        self.in_window(win, bits)
     }
 
-    /// Morphological erosion by a disc of radius `r`; outside the image counts as unset.
+    /// Morphological erosion by a disc of radius `r`: a pixel stays when
+    /// every pixel of the disc around it is set; outside the image counts
+    /// as unset (imageproc's `Norm::L2` rule on a frame of background).
     pub fn erode(&self, r: u32) -> Mask {
-        if r == 0 || self.is_empty() {
+        let Some(bb) = self.bbox() else {
+            return self.clone();
+        };
+        if r == 0 {
             return self.clone();
         }
-        // One pixel of margin so that the image border erodes like background.
-        let (img, win) = self.padded_gray(1);
-        let mut framed = image::GrayImage::new(win.w + 2, win.h + 2);
-        image::imageops::overlay(&mut framed, &img, 1, 1);
-        let eroded = imageproc::morphology::erode(&framed, Norm::L2, r.min(255) as u8);
-        let inner = image::imageops::crop_imm(&eroded, 1, 1, win.w, win.h).to_image();
-        self.with_gray_at(&inner, win)
+        let runs = RowRuns::new(self, bb, bb, r);
+        let mut bits = vec![1u8; bb.area() as usize];
+        for (oy, out) in bits.chunks_mut(bb.w as usize).enumerate() {
+            for (dy, &k) in runs.reach.iter().enumerate() {
+                let Some(row) = runs.row(bb.y0 + oy as u32 + dy as u32, r) else {
+                    out.fill(0);
+                    break;
+                };
+                let (lo, hi) = (&row[r as usize - k..], &row[r as usize + k + 1..]);
+                let full = 2 * k as u32 + 1;
+                for ((o, &a), &b) in out.iter_mut().zip(lo).zip(hi) {
+                    *o &= (b - a == full) as u8;
+                }
+            }
+        }
+        self.in_window(bb, bits)
+    }
+
+    /// A mask of this image size from window `win` and its 0/1 bytes.
+    fn in_window(&self, win: Rect, bits: Vec<u8>) -> Mask {
+        Mask {
+            width: self.width,
+            height: self.height,
+            win,
+            bits,
+        }
+        .tight()
     }
 
     /// Closing (dilate, then erode): fills gaps narrower than about `2r`.
@@ -412,6 +461,77 @@ impl Mask {
     }
 }
 
+/// Half-widths of a disc of radius `r`, one per row offset −r..=r.
+fn disc_reach(r: u32) -> Vec<usize> {
+    let r = r as i64;
+    (-r..=r)
+        .map(|dy| {
+            let left = r * r - dy * dy;
+            // ⌊√left⌋ exactly, whatever the float rounding.
+            let mut k = (left as f64).sqrt() as i64;
+            while k * k > left {
+                k -= 1;
+            }
+            while (k + 1) * (k + 1) <= left {
+                k += 1;
+            }
+            k as usize
+        })
+        .collect()
+}
+
+/// Per-row prefix sums of a mask's set pixels, for counting the set pixels
+/// of a row run with two reads and no bounds arithmetic: row `y` of the
+/// mask's tight box `bb` is summed over the columns of the output window
+/// `win` widened by `r` on both sides, so that every run a disc of radius
+/// `r` centred in `win` reaches lies inside it.
+struct RowRuns {
+    /// Half-widths of the disc, one per row offset −r..=r.
+    reach: Vec<usize>,
+    bb: Rect,
+    /// `win.w + 2r + 1` sums per row of `bb`: entry `j` counts the set
+    /// pixels among the columns `win.x0 − r .. win.x0 − r + j`.
+    sums: Vec<u32>,
+    len: usize,
+}
+
+impl RowRuns {
+    fn new(m: &Mask, bb: Rect, win: Rect, r: u32) -> RowRuns {
+        let len = (win.w + 2 * r + 1) as usize;
+        let mut sums = vec![0u32; len * bb.h as usize];
+        // Where bb's columns start in the widened frame.
+        let at = (bb.x0 + r - win.x0) as usize;
+        for (y, out) in (bb.y0..bb.y1()).zip(sums.chunks_mut(len)) {
+            let src = ((y - m.win.y0) * m.win.w + bb.x0 - m.win.x0) as usize;
+            let row = &m.bits[src..src + bb.w as usize];
+            let mut n = 0;
+            for (j, o) in out.iter_mut().enumerate().skip(1) {
+                if let Some(&b) = (j - 1).checked_sub(at).and_then(|i| row.get(i)) {
+                    n += b as u32;
+                }
+                *o = n;
+            }
+        }
+        RowRuns {
+            reach: disc_reach(r),
+            bb,
+            sums,
+            len,
+        }
+    }
+
+    /// The sums of image row `y_plus_r − r` (`None` when that row holds
+    /// no set pixel: outside `bb` or above the image).
+    fn row(&self, y_plus_r: u32, r: u32) -> Option<&[u32]> {
+        let y = y_plus_r.checked_sub(r)?;
+        if y < self.bb.y0 || y >= self.bb.y1() {
+            return None;
+        }
+        let i = (y - self.bb.y0) as usize * self.len;
+        Some(&self.sums[i..i + self.len])
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -458,6 +578,49 @@ mod tests {
         // The image border erodes like background.
         let corner = square(0, 0, 3);
         assert_eq!(corner.erode(1).area(), 1);
+    }
+
+    /// imageproc's distance-transform morphology, the reference: dilation
+    /// on the window grown by `r`, erosion on it framed by background.
+    fn reference(m: &Mask, r: u32, dilate: bool) -> Mask {
+        use imageproc::distance_transform::Norm;
+        let (img, win) = m.padded_gray(if dilate { r } else { 0 });
+        let mut framed = image::GrayImage::new(win.w + 2, win.h + 2);
+        image::imageops::overlay(&mut framed, &img, 1, 1);
+        let out = if dilate {
+            imageproc::morphology::dilate(&framed, Norm::L2, r as u8)
+        } else {
+            imageproc::morphology::erode(&framed, Norm::L2, r as u8)
+        };
+        let inner = image::imageops::crop_imm(&out, 1, 1, win.w, win.h).to_image();
+        Mask::from_window(m.width, m.height, win, inner.into_raw())
+    }
+
+    #[test]
+    fn morphology_equals_imageprocs_distance_transform() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        for case in 0..60 {
+            // Blobs and speckle, some against the image border.
+            let (w, h) = (rng.gen_range(8..40), rng.gen_range(8..40));
+            let (cx, cy) = (rng.gen_range(0..w) as f64, rng.gen_range(0..h) as f64);
+            let rad = rng.gen_range(2.0..12.0);
+            let noise: Vec<bool> = (0..w * h).map(|_| rng.gen_bool(0.15)).collect();
+            let m = Mask::from_fn(w, h, Rect::new(0, 0, w, h), |x, y| {
+                let d = ((x as f64 - cx).powi(2) + (y as f64 - cy).powi(2)).sqrt();
+                (d < rad) ^ noise[(y * w + x) as usize]
+            });
+            for r in 0..6 {
+                assert_eq!(
+                    m.dilate(r),
+                    reference(&m, r, true),
+                    "case {case} dilate {r}"
+                );
+                assert_eq!(m.erode(r), reference(&m, r, false), "case {case} erode {r}");
+            }
+        }
+        assert!(Mask::empty(5, 5).dilate(2).is_empty());
+        assert!(Mask::empty(5, 5).erode(2).is_empty());
     }
 
     #[test]

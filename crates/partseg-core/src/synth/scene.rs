@@ -121,16 +121,23 @@ fn extents(half: (f32, f32), angle: f32, scale: f32) -> (f32, f32) {
 }
 
 /// Renders one object of class `class` at a random pose.
-fn random_object(
+fn random_object<R: Rng>(
     spec: &SceneSpec,
     class: usize,
     bg: &Background,
     light: &Light,
-    rng: &mut impl Rng,
+    rng: &mut R,
 ) -> Sprite {
     let (w, h) = (spec.width, spec.height);
     let angle = rng.gen_range(0.0..TAU);
     let flip = rng.gen_bool(0.5);
+    // The object of half-extents `half` at `scale`, placed where it fits.
+    let pose = |half, scale, rng: &mut R| Pose {
+        centre: place(extents(half, angle, scale), bg, w, h, rng),
+        angle,
+        flip,
+        scale,
+    };
     match &spec.classes[class].source {
         ClassSource::Catalog(entry) => {
             let shape = entry.shape(&mut Jitter::random(rng));
@@ -138,13 +145,7 @@ fn random_object(
             // Catalog sizes are for 640×480; a bigger image sees the same bin.
             let scale = (w as f32 / 640.0).min(h as f32 / 480.0);
             let half = ((hi.0 - lo.0) / 2.0, (hi.1 - lo.1) / 2.0);
-            let centre = place(extents(half, angle, scale), bg, w, h, rng);
-            let pose = Pose {
-                centre,
-                angle,
-                flip,
-                scale,
-            };
+            let pose = pose(half, scale, rng);
             let mat = Material {
                 albedo: rng.gen_range(entry.finish.albedo.0..entry.finish.albedo.1),
                 gloss: entry.finish.gloss * rng.gen_range(0.7..1.2),
@@ -160,13 +161,7 @@ fn random_object(
             let t = &ts[rng.gen_range(0..ts.len())];
             let scale = rng.gen_range(0.92..1.08);
             let half = (t.width as f32 / 2.0, t.height as f32 / 2.0);
-            let centre = place(extents(half, angle, scale), bg, w, h, rng);
-            let pose = Pose {
-                centre,
-                angle,
-                flip,
-                scale,
-            };
+            let pose = pose(half, scale, rng);
             t.sprite(&pose, rng.gen_range(0.85..1.15), w, h)
         }
     }
