@@ -84,6 +84,8 @@ fn train_segment_resume_and_clear_errors() {
         ("--steps", "0"),
         ("--batch", "0"),
         ("--minutes", "0"),
+        ("--lr", "0"),
+        ("--lr", "NaN"),
         ("--crop", "100"),
         ("--set", "roi.mask_pol=3"),
         ("--set", "roi.mask_pool"),

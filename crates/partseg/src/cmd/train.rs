@@ -117,6 +117,9 @@ pub fn run(args: Args) -> Result<()> {
     if args.steps == 0 {
         bail!("--steps must be at least 1");
     }
+    if !(args.lr.is_finite() && args.lr > 0.0) {
+        bail!("--lr must be a positive number, not {}", args.lr);
+    }
     if let Some(m) = args.minutes {
         if !(m.is_finite() && m > 0.0) {
             bail!("--minutes must be a positive number, not {m}");
