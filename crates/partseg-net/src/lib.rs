@@ -50,3 +50,24 @@ pub use burn::tensor::Device;
 pub fn device() -> Device {
     Device::default()
 }
+
+/// Makes glibc's allocator keep freed memory for reuse instead of handing
+/// every large block back to the kernel; call it first thing in a program
+/// that trains or segments.
+///
+/// Why: a training step allocates and frees tensors of tens of MB (RoI
+/// pooling's taps, gradients); glibc serves each from a fresh `mmap`, so the
+/// kernel maps and zeroes every page again, step after step. With the
+/// thresholds raised, 30 default-preset training steps mostly took 0.5–0.7 s
+/// of system time instead of 1.2–1.8 s, and `segment` of 12 scenes 0.13 s
+/// instead of 0.41 s (same results). Elsewhere (other C libraries, other
+/// systems) it does nothing.
+pub fn keep_freed_memory() {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    // SAFETY: mallopt only changes allocator parameters; it is called
+    // before the program allocates from other threads.
+    unsafe {
+        libc::mallopt(libc::M_MMAP_THRESHOLD, 1 << 30);
+        libc::mallopt(libc::M_TRIM_THRESHOLD, i32::MAX);
+    }
+}

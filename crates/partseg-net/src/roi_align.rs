@@ -15,11 +15,20 @@
 //! Implementation: like detectron2's CPU kernel, the bilinear corners and
 //! weights of every sample point are precomputed on the CPU (boxes are
 //! constants: no gradient flows to them, as in detectron2); the pooling is
-//! then a single `select` of all corner cells from the `[C, H·W]` map, a
-//! multiplication by the weights (which carry the 1/(s·s) of the bin
-//! mean and are 0 for points beyond the map) and a sum. Its gradient is
-//! burn's scatter-add of `select`, on every backend, with none of the index
-//! arithmetic that a generic `grid_sample_2d` would differentiate through.
+//! then a single `select` of all corner cells from the channels-last
+//! `[H·W, C]` map and, per bin, a `[1, taps] × [taps, C]` product with the
+//! weights (which carry the 1/(s·s) of the bin mean and are 0 for points
+//! beyond the map). Its gradient is burn's scatter-add of `select`, on
+//! every backend, with none of the index arithmetic that a generic
+//! `grid_sample_2d` would differentiate through.
+//!
+//! Why channels last and a product: `select` then copies and scatters whole
+//! rows of C values instead of single values C times, and the product's
+//! gradient needs no broadcast of the weights, where a multiply-and-sum's
+//! builds a tensor of ones the size of all taps. Pooling and its gradient
+//! on a training crop's load (11 000 bins of 16 taps, 64 channels, 20
+//! passes) took 1.2 s of CPU against 1.9 s for the `[C, H·W]` select with
+//! a multiply-and-sum (with [`crate::keep_freed_memory`] for both).
 
 use burn::tensor::{Int, Tensor, TensorData};
 use rayon::prelude::*;
@@ -47,15 +56,16 @@ impl RoiAlignRotated {
         let per_bin = 4 * self.sampling * self.sampling;
         let bins = boxes.len() * p * p;
         let idx = Tensor::<1, Int>::from_data(TensorData::new(idx, [bins * per_bin]), &device);
-        let wts = Tensor::<3>::from_data(TensorData::new(wts, [1, bins, per_bin]), &device);
+        let wts = Tensor::<3>::from_data(TensorData::new(wts, [bins, 1, per_bin]), &device);
         let cells = features
             .reshape([c, h * w])
-            .select(1, idx)
-            .reshape([c, bins, per_bin]);
-        (cells * wts)
-            .sum_dim(2)
-            .reshape([c, boxes.len(), p, p])
             .swap_dims(0, 1)
+            .select(0, idx)
+            .reshape([bins, per_bin, c]);
+        wts.matmul(cells)
+            .reshape([boxes.len(), p * p, c])
+            .swap_dims(1, 2)
+            .reshape([boxes.len(), c, p, p])
     }
 
     /// For every (roi, bin row, bin column, sample, corner): the flat cell

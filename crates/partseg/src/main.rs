@@ -43,6 +43,7 @@ fn main() {
     unsafe {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
+    partseg_net::keep_freed_memory();
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Synth(a) => cmd::synth::run(a),
