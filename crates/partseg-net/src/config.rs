@@ -126,6 +126,11 @@ pub struct RoiConfig {
     pub mask_convs: usize,
     pub mask_dim: usize,
     /// At most this many positive RoIs per image train the mask head.
+    /// Why not all of them (up to 32 with the presets' RoI sampling): a
+    /// 60-minute valve run with 32 was behind the run with 16 at the same
+    /// steps (val AP50 0.434 vs 0.440 at 7000) and, with fewer steps in its
+    /// time, ended lower on the test set (0.521 / 0.150 / 0.482 against
+    /// 0.551 / 0.163 / 0.495).
     pub mask_rois_per_image: usize,
     /// The correlation head's context square around a part box has side
     /// `max(corr_context · max(w, h), corr_min_context)` pixels: the
