@@ -64,8 +64,8 @@ pub fn device() -> Device {
 /// systems) it does nothing.
 pub fn keep_freed_memory() {
     #[cfg(all(target_os = "linux", target_env = "gnu"))]
-    // SAFETY: mallopt only changes allocator parameters; it is called
-    // before the program allocates from other threads.
+    // SAFETY: mallopt takes the allocator's locks and only changes its
+    // parameters; no memory is handed out or taken back by it.
     unsafe {
         libc::mallopt(libc::M_MMAP_THRESHOLD, 1 << 30);
         libc::mallopt(libc::M_TRIM_THRESHOLD, i32::MAX);
