@@ -347,9 +347,8 @@ impl Mask {
         let runs = RowRuns::new(self, bb, win, r);
         let mut bits = vec![0u8; win.area() as usize];
         for (oy, out) in bits.chunks_mut(win.w as usize).enumerate() {
-            for (dy, &k) in runs.reach.iter().enumerate() {
-                if let Some(row) = runs.row(win.y0 + oy as u32 + dy as u32, r) {
-                    let (lo, hi) = (&row[r as usize - k..], &row[r as usize + k + 1..]);
+            for dy in 0..runs.reach.len() {
+                if let Some((lo, hi, _)) = runs.disc_row(win.y0 + oy as u32, dy) {
                     for ((o, &a), &b) in out.iter_mut().zip(lo).zip(hi) {
                         *o |= (b > a) as u8;
                     }
@@ -372,13 +371,11 @@ impl Mask {
         let runs = RowRuns::new(self, bb, bb, r);
         let mut bits = vec![1u8; bb.area() as usize];
         for (oy, out) in bits.chunks_mut(bb.w as usize).enumerate() {
-            for (dy, &k) in runs.reach.iter().enumerate() {
-                let Some(row) = runs.row(bb.y0 + oy as u32 + dy as u32, r) else {
+            for dy in 0..runs.reach.len() {
+                let Some((lo, hi, full)) = runs.disc_row(bb.y0 + oy as u32, dy) else {
                     out.fill(0);
                     break;
                 };
-                let (lo, hi) = (&row[r as usize - k..], &row[r as usize + k + 1..]);
-                let full = 2 * k as u32 + 1;
                 for ((o, &a), &b) in out.iter_mut().zip(lo).zip(hi) {
                     *o &= (b - a == full) as u8;
                 }
@@ -486,6 +483,7 @@ fn disc_reach(r: u32) -> Vec<usize> {
 /// `win` widened by `r` on both sides, so that every run a disc of radius
 /// `r` centred in `win` reaches lies inside it.
 struct RowRuns {
+    r: u32,
     /// Half-widths of the disc, one per row offset −r..=r.
     reach: Vec<usize>,
     bb: Rect,
@@ -513,6 +511,7 @@ impl RowRuns {
             }
         }
         RowRuns {
+            r,
             reach: disc_reach(r),
             bb,
             sums,
@@ -520,15 +519,18 @@ impl RowRuns {
         }
     }
 
-    /// The sums of image row `y_plus_r − r` (`None` when that row holds
-    /// no set pixel: outside `bb` or above the image).
-    fn row(&self, y_plus_r: u32, r: u32) -> Option<&[u32]> {
-        let y = y_plus_r.checked_sub(r)?;
-        if y < self.bb.y0 || y >= self.bb.y1() {
+    /// For the output pixels of image row `y` and the disc's row `dy`
+    /// (offset `dy − r`): the sums at each pixel's run start and end, `lo[x]`
+    /// and `hi[x]` (the run's set pixels are `hi[x] − lo[x]`), and the run's
+    /// length. `None` when that row holds no set pixel (outside `bb`).
+    fn disc_row(&self, y: u32, dy: usize) -> Option<(&[u32], &[u32], u32)> {
+        let sy = (y + dy as u32).checked_sub(self.r)?;
+        if sy < self.bb.y0 || sy >= self.bb.y1() {
             return None;
         }
-        let i = (y - self.bb.y0) as usize * self.len;
-        Some(&self.sums[i..i + self.len])
+        let row = &self.sums[(sy - self.bb.y0) as usize * self.len..][..self.len];
+        let (r, k) = (self.r as usize, self.reach[dy]);
+        Some((&row[r - k..], &row[r + k + 1..], 2 * k as u32 + 1))
     }
 }
 
