@@ -180,6 +180,25 @@ pub struct RoiConfig {
     /// 0.4 gave mask AP50 / AP75 / mIoU 0.221 / 0.122 / 0.239 against
     /// 0.215 / 0.118 / 0.221 at 0.5 and 0.218 / 0.116 / 0.251 at 0.3.
     pub mask_thresh: f64,
+    /// A detection's score is its class probability times its mask
+    /// quality to this power (0: the class probability alone). The mask
+    /// quality is the mean probability of the pixels its mask keeps: the
+    /// class head is sure of a part that is there (a valve model's scores
+    /// have a median of 0.9999) but not of how well its mask fits, and a
+    /// hedged mask — an occluded ring, a part seen through a gap — is the
+    /// one that misses, so ranking crisp masks first raises AP. An
+    /// inference setting; on the one-object test sets with the shipped
+    /// one-object models, AP50 / AP75 at 0 → 1 → 2 → 4: valve 0.551 /
+    /// 0.163 → 0.586 / 0.230 (the same at 1, 2 and 4), handle 0.771 / 0.512
+    /// → 0.775 / 0.519 → 0.776 / 0.526 → 0.782 / 0.538, wrench 0.517 / 0.194
+    /// → 0.524 / 0.200 → 0.529 / 0.203 → 0.534 / 0.205, T-screw 0.843 /
+    /// 0.630 → 0.845 / 0.634 → 0.846 / 0.635 → 0.843 / 0.635, tri-sleeve
+    /// 0.871 → 0.872 → 0.873 → 0.874, L-connector 0.826 / 0.597 → 0.827 /
+    /// 0.598 → 0.827 / 0.597 → 0.826 / 0.594; `models/default` on 12 mixed
+    /// scenes (seed 1013) 0.654 / 0.341 → 0.664 / 0.348 → 0.667 / 0.349 →
+    /// 0.668 / 0.352. Models written before it get 2 too.
+    #[serde(default = "default_mask_score_power")]
+    pub mask_score_power: f64,
     /// Detections scoring below this are dropped. An inference setting:
     /// with `aggregate_eps` 30, 0.2 beat 0.3 on each of the six one-object
     /// test sets (AP50 e.g. L-connector 0.347 → 0.365, handle 0.159 →
@@ -223,6 +242,12 @@ fn legacy_sibling_weight() -> f64 {
 /// box's in log scale.
 fn legacy_pool_canonical() -> f64 {
     8.0 * std::f64::consts::SQRT_2
+}
+
+/// [`RoiConfig::mask_score_power`], of the presets and of models saved
+/// before the field alike (an inference setting that helps them as much).
+fn default_mask_score_power() -> f64 {
+    2.0
 }
 
 /// detectron2's rotated box-regression weights for the RoI head; the RPN
@@ -286,6 +311,7 @@ impl NetConfig {
                 sibling_thresh: 0.1,
                 class_sibling_thresh: Vec::new(),
                 mask_thresh: 0.4,
+                mask_score_power: default_mask_score_power(),
                 score_thresh: 0.2,
                 aggregate_eps: 30.0,
                 nms: 0.4,
@@ -414,6 +440,7 @@ impl NetConfig {
             ("roi.corr_context", r.corr_context),
             ("roi.corr_min_context", r.corr_min_context),
             ("roi.pool_canonical", r.pool_canonical),
+            ("roi.mask_score_power", r.mask_score_power),
         ] {
             ensure!(v.is_finite() && v >= 0.0, "{name} must be ≥ 0, not {v}");
         }

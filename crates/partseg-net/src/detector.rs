@@ -95,6 +95,8 @@ impl LossParts {
 #[derive(Clone, Debug)]
 pub struct PartDetection {
     pub class: usize,
+    /// The class probability times the mask's quality to the power
+    /// [`crate::config::RoiConfig::mask_score_power`].
     pub score: f64,
     pub rbox: RBox,
     /// The frame of the mask: `rbox` grown by the margin ([`mask_box`]).
@@ -807,6 +809,7 @@ pub fn detect(
         .map(|(n, &i)| {
             let (_, class, score, rbox) = cands[i];
             let grid = &probs[n * side * side..(n + 1) * side * side];
+            let quality = mask_quality(grid, cfg.roi.mask_thresh);
             let siblings = SiblingMap {
                 ctx: ctx[n],
                 grid: cfg.roi.corr_grid,
@@ -815,7 +818,7 @@ pub fn detect(
             };
             PartDetection {
                 class,
-                score,
+                score: score * quality.powf(cfg.roi.mask_score_power),
                 rbox,
                 mask_box: mboxes[n],
                 probs: grid.to_vec(),
@@ -826,6 +829,22 @@ pub fn detect(
             }
         })
         .collect()
+}
+
+/// The mean probability of the mask pixels kept at `thresh` (0 when none
+/// is): how sure the mask head is of the mask it gives
+/// ([`crate::config::RoiConfig::mask_score_power`]).
+fn mask_quality(probs: &[f32], thresh: f64) -> f64 {
+    let (sum, n) = probs
+        .iter()
+        .map(|&p| p as f64)
+        .filter(|&p| p >= thresh)
+        .fold((0.0, 0usize), |(s, n), p| (s + p, n + 1));
+    if n == 0 {
+        0.0
+    } else {
+        sum / n as f64
+    }
 }
 
 /// Mask probabilities (`[R, S, S]`, flattened) of pooled RoIs `[R, F, P, P]`
@@ -908,6 +927,52 @@ mod tests {
                 "{a:?} vs {b:?}"
             );
         }
+    }
+
+    #[test]
+    fn mask_quality_is_the_mean_probability_of_the_kept_pixels() {
+        assert!((mask_quality(&[0.9, 0.5, 0.1, 0.3, 0.4], 0.4) - 0.6).abs() < 1e-6);
+        assert_eq!(mask_quality(&[0.1, 0.3], 0.4), 0.0, "nothing kept");
+    }
+
+    /// The rescoring only reorders: the same detections, each score the
+    /// class probability times its mask's quality squared (the preset's
+    /// power); a model saved before the setting gets the same power.
+    #[test]
+    fn scores_are_class_probability_times_mask_quality_to_the_power() {
+        let d = Device::flex();
+        let mut cfg = NetConfig::preset("tiny", 2, 3).unwrap();
+        assert_eq!(cfg.roi.mask_score_power, 2.0);
+        let net = PartNet::new(&cfg, &d);
+        let (w, h) = (128, 96);
+        let pixels: Vec<f32> = (0..w * h)
+            .map(|i| ((i * 37 % 101) as f32 / 50.0) - 1.0)
+            .collect();
+        let rescored = detect(&net, &cfg, &pixels, w, h, None);
+        cfg.roi.mask_score_power = 0.0;
+        let plain = detect(&net, &cfg, &pixels, w, h, None);
+        assert!(!plain.is_empty());
+        assert_eq!(plain.len(), rescored.len());
+        let mut reordered = false;
+        for (p, r) in plain.iter().zip(&rescored) {
+            assert_eq!((p.class, p.rbox.to_array()), (r.class, r.rbox.to_array()));
+            let q = mask_quality(&p.probs, cfg.roi.mask_thresh);
+            assert!(
+                (r.score - p.score * q * q).abs() < 1e-9,
+                "{} vs {}",
+                r.score,
+                p.score
+            );
+            reordered |= q < 1.0;
+        }
+        assert!(reordered, "a random net's masks are not all certain");
+        let mut json = serde_json::to_value(&cfg).unwrap();
+        json["roi"]
+            .as_object_mut()
+            .unwrap()
+            .remove("mask_score_power");
+        let old: NetConfig = serde_json::from_value(json).unwrap();
+        assert_eq!(old.roi.mask_score_power, 2.0);
     }
 
     #[test]
