@@ -224,7 +224,16 @@ pub struct RoiConfig {
     /// 0.188 / 0.491, 0.473 / 0.195, 171; all classes at 0.5 0.410 / 0.193
     /// / 0.490, 0.484 / 0.204, 198; all classes at 0.4 0.405 / 0.201 /
     /// 0.480, 0.483 / 0.215, 151 — the default: the mask head's cost is
-    /// per detection.
+    /// per detection. Rechecked in session 18 with the one-object models
+    /// (test AP50 / AP75 at 0.4 → 0.5 → 0.6): a multi-part object loses
+    /// as duplicates survive and group into fragments (tri-sleeve 0.873 /
+    /// 0.662 → 0.869 / 0.616 → 0.854 / 0.513, wrench 0.529 / 0.203 → 0.528
+    /// / 0.183 → 0.481 / 0.123, `models/default` on 12 mixed scenes 0.667 /
+    /// 0.349 → 0.655 / 0.323 → 0.597 / 0.257), but the valve, one part
+    /// whose rings overlap, gains: on its validation scenes AP50 0.544 /
+    /// 0.570 / 0.570 / 0.585 / 0.581 at 0.4 / 0.5 / 0.6 / 0.7 / 0.8, so
+    /// `models/valve` has 0.7 (test 0.586 / 0.230 / mIoU 0.495 → 0.620 /
+    /// 0.230 / 0.550).
     pub nms: f64,
     /// Part detections kept per image, best first. 200 cut off the parts
     /// of dense scenes (a wrench scene has ~250 visible parts); 500 with
