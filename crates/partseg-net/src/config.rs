@@ -196,7 +196,8 @@ pub struct RoiConfig {
     /// 0.871 → 0.872 → 0.873 → 0.874, L-connector 0.826 / 0.597 → 0.827 /
     /// 0.598 → 0.827 / 0.597 → 0.826 / 0.594; `models/default` on 12 mixed
     /// scenes (seed 1013) 0.654 / 0.341 → 0.664 / 0.348 → 0.667 / 0.349 →
-    /// 0.668 / 0.352. Models written before it get 2 too.
+    /// 0.668 / 0.352. Models written before it get 2 too; `partseg tune`
+    /// tries 0, 1, 2 and 4 on a validation set.
     #[serde(default = "default_mask_score_power")]
     pub mask_score_power: f64,
     /// Detections scoring below this are dropped. An inference setting:
@@ -233,7 +234,8 @@ pub struct RoiConfig {
     /// whose rings overlap, gains: on its validation scenes AP50 0.544 /
     /// 0.570 / 0.570 / 0.585 / 0.581 at 0.4 / 0.5 / 0.6 / 0.7 / 0.8, so
     /// `models/valve` has 0.7 (test 0.586 / 0.230 / mIoU 0.495 → 0.620 /
-    /// 0.230 / 0.550).
+    /// 0.230 / 0.550). `partseg tune` tries 0.3–0.8 on a validation set
+    /// (and found the valve's 0.7 again).
     pub nms: f64,
     /// Part detections kept per image, best first. 200 cut off the parts
     /// of dense scenes (a wrench scene has ~250 visible parts); 500 with

@@ -95,9 +95,13 @@ impl LossParts {
 #[derive(Clone, Debug)]
 pub struct PartDetection {
     pub class: usize,
-    /// The class probability times the mask's quality to the power
+    /// `class_prob` times `mask_quality` to the power
     /// [`crate::config::RoiConfig::mask_score_power`].
     pub score: f64,
+    pub class_prob: f64,
+    /// The mean probability of the mask pixels kept (`mask_quality`), kept
+    /// apart so that `partseg tune` can rescore without the network.
+    pub mask_quality: f64,
     pub rbox: RBox,
     /// The frame of the mask: `rbox` grown by the margin ([`mask_box`]).
     pub mask_box: RBox,
@@ -818,7 +822,9 @@ pub fn detect(
             };
             PartDetection {
                 class,
-                score: score * quality.powf(cfg.roi.mask_score_power),
+                score: part_score(score, quality, cfg.roi.mask_score_power),
+                class_prob: score,
+                mask_quality: quality,
                 rbox,
                 mask_box: mboxes[n],
                 probs: grid.to_vec(),
@@ -829,6 +835,12 @@ pub fn detect(
             }
         })
         .collect()
+}
+
+/// A detection's score: its class probability times its mask quality to
+/// `power` ([`crate::config::RoiConfig::mask_score_power`]).
+pub fn part_score(class_prob: f64, mask_quality: f64, power: f64) -> f64 {
+    class_prob * mask_quality.powf(power)
 }
 
 /// The mean probability of the mask pixels kept at `thresh` (0 when none
@@ -963,6 +975,7 @@ mod tests {
                 r.score,
                 p.score
             );
+            assert_eq!((r.class_prob, r.mask_quality), (p.score, q));
             reordered |= q < 1.0;
         }
         assert!(reordered, "a random net's masks are not all certain");

@@ -1,17 +1,23 @@
-//! Choosing a model's aggregation settings on a validation set (`partseg
-//! tune`): ε ([`crate::config::RoiConfig::aggregate_eps`]) and each class's
-//! sibling-map threshold ([`crate::config::RoiConfig::class_sibling_thresh`]).
+//! Choosing a model's inference settings on a validation set (`partseg
+//! tune`): the RoI NMS IoU ([`crate::config::RoiConfig::nms`]), ε
+//! ([`crate::config::RoiConfig::aggregate_eps`]), each class's sibling-map
+//! threshold ([`crate::config::RoiConfig::class_sibling_thresh`]) and the
+//! mask-quality power of the scores
+//! ([`crate::config::RoiConfig::mask_score_power`]), one after the other.
 //!
-//! Both act after the network, so the network runs once per image; every
-//! setting of the grid then only reads the kept sibling maps again
-//! ([`crate::siblings::SiblingMap`]), regroups and scores. A threshold
-//! mostly changes the objects of its own class, so each class takes the
-//! threshold of its best AP50 with all classes at that threshold, for each
-//! ε; the ε with the best mean of those wins; the combination is then
-//! scored as a whole, and the caller keeps it only if it beats the
-//! model's settings.
+//! The NMS decides which boxes the mask and correlation heads see, so
+//! each NMS value runs the network once per image, scored at the model's
+//! other settings; the rest act after the network: every setting of the
+//! ε × threshold grid only reads the kept sibling maps again
+//! ([`crate::siblings::SiblingMap`]), regroups and scores, and each power
+//! only rescores the kept detections. A threshold mostly changes the
+//! objects of its own class, so each class takes the threshold of its
+//! best AP50 with all classes at that threshold, for each ε; the ε with
+//! the best mean of those wins. The combination is scored as a whole, and
+//! the caller keeps it only if it beats the model's settings.
 
 use crate::checkpoint::Model;
+use crate::detector::part_score;
 use crate::infer::{results, segment, Segmented};
 use crate::train::ValSet;
 use anyhow::Result;
@@ -26,24 +32,31 @@ const MAX_DETS: usize = 200;
 /// The settings tried.
 #[derive(Clone, Debug)]
 pub struct Grid {
+    pub nms: Vec<f64>,
     pub eps: Vec<f64>,
     pub thresh: Vec<f64>,
+    pub power: Vec<f64>,
 }
 
 impl Default for Grid {
     fn default() -> Self {
         Grid {
+            nms: vec![0.3, 0.4, 0.5, 0.6, 0.7, 0.8],
             eps: vec![15.0, 20.0, 25.0, 30.0, 40.0],
             thresh: vec![0.05, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7],
+            power: vec![0.0, 1.0, 2.0, 4.0],
         }
     }
 }
 
-/// Aggregation settings: ε and the sibling threshold of each network class.
+/// Inference settings: the NMS IoU, ε, the sibling threshold of each
+/// network class and the mask-quality power.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Settings {
+    pub nms: f64,
     pub eps: f64,
     pub thresh: Vec<f64>,
+    pub power: f64,
 }
 
 impl Settings {
@@ -51,34 +64,62 @@ impl Settings {
     pub fn of(model: &Model) -> Settings {
         let roi = &model.info.config.roi;
         Settings {
+            nms: roi.nms,
             eps: roi.aggregate_eps,
             thresh: (0..model.info.classes.len())
                 .map(|c| roi.sibling_thresh_of(c))
                 .collect(),
+            power: roi.mask_score_power,
         }
     }
+
+    /// Writes these settings into `model`'s configuration.
+    pub fn apply(&self, model: &mut Model) {
+        let roi = &mut model.info.config.roi;
+        roi.nms = self.nms;
+        roi.aggregate_eps = self.eps;
+        roi.class_sibling_thresh = self.thresh.clone();
+        roi.mask_score_power = self.power;
+    }
 }
+
+/// A value tried and its scores.
+pub type Tried = (f64, Summary);
+/// A point of the ε × threshold grid: ε, threshold, scores.
+pub type Point = (f64, f64, Summary);
+/// Settings, their scores and the detections they were scored on.
+type Best = (Settings, Summary, Vec<Segmented>);
 
 /// What [`tune`] found.
 pub struct Tuned {
     pub before: (Settings, Summary),
     pub after: (Settings, Summary),
-    /// Every grid point, all classes at one threshold: (ε, threshold, scores).
-    pub grid: Vec<(f64, f64, Summary)>,
+    /// Each NMS value at the model's other settings: (IoU, scores).
+    pub nms: Vec<Tried>,
+    /// Every grid point at the chosen NMS, all classes at one threshold:
+    /// (ε, threshold, scores).
+    pub grid: Vec<Point>,
+    /// Each power at the chosen NMS, ε and thresholds: (power, scores).
+    pub power: Vec<Tried>,
 }
 
 impl Tuned {
     /// Whether the chosen settings beat the model's own on the validation
     /// set (AP50, then AP75 on a tie).
     pub fn improves(&self) -> bool {
-        let (a, b) = (&self.after.1.average, &self.before.1.average);
-        (a.ap50, a.ap75) > (b.ap50, b.ap75)
+        better(&self.after.1, &self.before.1)
     }
 }
 
-/// Runs `model` on `val`'s images once (restricted to the classes `only`,
-/// as `segment --objects` does) and searches `grid`; `progress` is told of
-/// each image and each grid point as they are done (done, total).
+/// AP50, then AP75 on a tie.
+fn better(a: &Summary, b: &Summary) -> bool {
+    (a.average.ap50, a.average.ap75) > (b.average.ap50, b.average.ap75)
+}
+
+/// Runs `model` on `val`'s images (restricted to the classes `only`, as
+/// `segment --objects` does) once per NMS value of `grid` and searches the
+/// rest at the best; `progress` is told of each network pass and each
+/// scoring as they are done (done, total).
 pub fn tune(
     model: &Model,
     val: &ValSet,
@@ -86,55 +127,172 @@ pub fn tune(
     only: Option<&[usize]>,
     mut progress: impl FnMut(usize, usize),
 ) -> Result<Tuned> {
-    let total = val.images.len() + grid.eps.len() * grid.thresh.len() + 1;
-    let params = model.info.aggregate_params();
-    let mut segs: Vec<Segmented> = Vec::with_capacity(val.images.len());
-    for img in &val.images {
-        segs.push(segment(model, img, &params, only));
-        progress(segs.len(), total);
-    }
-    let mut done = segs.len();
     let before = Settings::of(model);
-    let before_summary = score(model, val, &mut segs, &before)?;
+    let nms_values = with_own(&grid.nms, before.nms);
+    let powers = with_own(&grid.power, before.power);
+    let passes = nms_values.len() * val.images.len();
+    let scorings = nms_values.len() + grid.eps.len() * grid.thresh.len() + 1 + powers.len();
+    let total = passes + scorings;
+    let mut done = 0;
+    let mut tick = || {
+        done += 1;
+        progress(done, total);
+    };
+    let (nms, (at_nms, at_nms_summary, mut segs)) =
+        by_nms(model, val, &before, &nms_values, only, &mut tick)?;
+    let (points, grouped) = by_grouping(
+        model,
+        val,
+        grid,
+        &mut segs,
+        at_nms,
+        &at_nms_summary,
+        &mut tick,
+    )?;
+    let (power, after) = by_power(
+        model,
+        val,
+        &mut segs,
+        &grouped,
+        &powers,
+        before.power,
+        &mut tick,
+    )?;
+    let own = nms.iter().find(|p| p.0 == before.nms);
+    Ok(Tuned {
+        before: (before, own.expect("the model's NMS is tried").1.clone()),
+        after,
+        nms,
+        grid: points,
+        power,
+    })
+}
+
+/// The detections of `val` at the NMS IoU that scores best with the rest
+/// of `before`, that setting and its scores; and the scores of every IoU.
+fn by_nms(
+    model: &Model,
+    val: &ValSet,
+    before: &Settings,
+    values: &[f64],
+    only: Option<&[usize]>,
+    tick: &mut impl FnMut(),
+) -> Result<(Vec<Tried>, Best)> {
+    let mut all = Vec::new();
+    let mut best: Option<Best> = None;
+    for &iou in values {
+        let s = Settings {
+            nms: iou,
+            ..before.clone()
+        };
+        let mut variant = Model {
+            net: model.net.clone(),
+            info: model.info.clone(),
+        };
+        s.apply(&mut variant);
+        let params = variant.info.aggregate_params();
+        let mut segs = Vec::with_capacity(val.images.len());
+        for img in &val.images {
+            segs.push(segment(&variant, img, &params, only));
+            tick();
+        }
+        let summary = score(model, val, &mut segs, &s)?;
+        tick();
+        all.push((iou, summary.clone()));
+        if wins(&summary, best.as_ref().map(|b| &b.1), iou == before.nms) {
+            best = Some((s, summary, segs));
+        }
+    }
+    Ok((all, best.expect("at least one NMS value")))
+}
+
+/// Every ε × threshold point of `grid` (all classes at one threshold) and
+/// the settings [`choose`] makes of them, kept only if they beat `base`'s
+/// ε and thresholds (which score `base_summary`).
+fn by_grouping(
+    model: &Model,
+    val: &ValSet,
+    grid: &Grid,
+    segs: &mut [Segmented],
+    base: Settings,
+    base_summary: &Summary,
+    tick: &mut impl FnMut(),
+) -> Result<(Vec<Point>, Settings)> {
     let mut points = Vec::new();
     for &t in &grid.thresh {
         for &eps in &grid.eps {
             let s = Settings {
                 eps,
-                thresh: vec![t; before.thresh.len()],
+                thresh: vec![t; base.thresh.len()],
+                ..base.clone()
             };
-            points.push((eps, t, score(model, val, &mut segs, &s)?));
-            done += 1;
-            progress(done, total);
+            points.push((eps, t, score(model, val, segs, &s)?));
+            tick();
         }
     }
     let names: Vec<&str> = model.info.classes.iter().map(|c| c.name.as_str()).collect();
-    let after = choose(&names, &before, grid, &points);
-    let after_summary = score(model, val, &mut segs, &after)?;
-    progress(total, total);
-    Ok(Tuned {
-        before: (before, before_summary),
-        after: (after, after_summary),
-        grid: points,
-    })
+    let chosen = choose(&names, &base, grid, &points);
+    let beats = better(&score(model, val, segs, &chosen)?, base_summary);
+    tick();
+    Ok((points, if beats { chosen } else { base }))
+}
+
+/// The scores of `base` at each power, and the best power's settings and
+/// scores (a tie goes to the model's `own`).
+fn by_power(
+    model: &Model,
+    val: &ValSet,
+    segs: &mut [Segmented],
+    base: &Settings,
+    powers: &[f64],
+    own: f64,
+    tick: &mut impl FnMut(),
+) -> Result<(Vec<Tried>, (Settings, Summary))> {
+    let mut all = Vec::new();
+    let mut best: Option<(Settings, Summary)> = None;
+    for &p in powers {
+        let s = Settings {
+            power: p,
+            ..base.clone()
+        };
+        let summary = score(model, val, segs, &s)?;
+        tick();
+        all.push((p, summary.clone()));
+        if wins(&summary, best.as_ref().map(|b| &b.1), p == own) {
+            best = Some((s, summary));
+        }
+    }
+    Ok((all, best.expect("at least one power")))
+}
+
+/// `values` with the model's `own` value added if they lack it.
+fn with_own(values: &[f64], own: f64) -> Vec<f64> {
+    let mut v = values.to_vec();
+    if !v.contains(&own) {
+        v.push(own);
+    }
+    v
+}
+
+/// Whether a setting scoring `s` takes the place of the best so far: it
+/// scores better, or as well and is the model's `own` (ties otherwise go
+/// to the first tried).
+fn wins(s: &Summary, best: Option<&Summary>, own: bool) -> bool {
+    best.is_none_or(|b| better(s, b) || (own && !better(b, s)))
 }
 
 /// Per ε, each class's best threshold; then the ε whose classes do best
-/// on average. A class the validation set lacks keeps its threshold.
-fn choose(
-    names: &[&str],
-    before: &Settings,
-    grid: &Grid,
-    points: &[(f64, f64, Summary)],
-) -> Settings {
+/// on average. A class the validation set lacks keeps its threshold; the
+/// NMS and the power stay `before`'s.
+fn choose(names: &[&str], before: &Settings, grid: &Grid, points: &[Point]) -> Settings {
     let mut best: Option<(f64, Settings)> = None;
     for &eps in &grid.eps {
-        let at_eps: Vec<&(f64, f64, Summary)> = points.iter().filter(|p| p.0 == eps).collect();
+        let at_eps: Vec<&Point> = points.iter().filter(|p| p.0 == eps).collect();
         let mut thresh = before.thresh.clone();
         let mut sum = 0.0;
         let mut n = 0;
         for (c, &name) in names.iter().enumerate() {
-            let ap = |p: &(f64, f64, Summary)| p.2.per_class.get(name).map_or(-1.0, |m| m.ap50);
+            let ap = |p: &Point| p.2.per_class.get(name).map_or(-1.0, |m| m.ap50);
             // The first best in grid order: ties go to the lower threshold.
             let top = at_eps
                 .iter()
@@ -148,13 +306,19 @@ fn choose(
         }
         let mean = if n > 0 { sum / n as f64 } else { -1.0 };
         if best.as_ref().is_none_or(|b| mean > b.0) {
-            best = Some((mean, Settings { eps, thresh }));
+            let s = Settings {
+                eps,
+                thresh,
+                ..before.clone()
+            };
+            best = Some((mean, s));
         }
     }
     best.map_or_else(|| before.clone(), |b| b.1)
 }
 
-/// Regroups every image's parts under `s` and scores the instances.
+/// Rescores and regroups every image's parts under `s` (all but its NMS,
+/// which `segs` were detected with) and scores the instances.
 fn score(model: &Model, val: &ValSet, segs: &mut [Segmented], s: &Settings) -> Result<Summary> {
     let max_vs = model.info.config.max_vs();
     let params = partseg_core::aggregate::Params {
@@ -166,6 +330,7 @@ fn score(model: &Model, val: &ValSet, segs: &mut [Segmented], s: &Settings) -> R
         .zip(&val.gt.images)
         .flat_map_iter(|(seg, im)| {
             for (part, d) in seg.parts.iter_mut().zip(&seg.detections) {
+                part.score = part_score(d.class_prob, d.mask_quality, s.power);
                 part.v = d
                     .siblings
                     .decode(s.thresh[d.class], max_vs)
@@ -207,6 +372,7 @@ mod tests {
         let grid = Grid {
             eps: vec![20.0, 30.0],
             thresh: vec![0.1, 0.3],
+            ..Grid::default()
         };
         // At ε 20 the screw prefers 0.1 and the wrench 0.3 (mean 0.6); at
         // ε 30 both are worse. The nut has no ground truth.
@@ -217,15 +383,19 @@ mod tests {
             (30.0, 0.3, summary(&[("screw", 0.3), ("wrench", 0.45)])),
         ];
         let before = Settings {
+            nms: 0.5,
             eps: 25.0,
             thresh: vec![0.2, 0.2, 0.25],
+            power: 1.0,
         };
         let got = choose(&["screw", "wrench", "nut"], &before, &grid, &points);
         assert_eq!(
             got,
             Settings {
+                nms: 0.5,
                 eps: 20.0,
-                thresh: vec![0.1, 0.3, 0.25]
+                thresh: vec![0.1, 0.3, 0.25],
+                power: 1.0,
             }
         );
         // A tie goes to the lower threshold and the smaller ε.
@@ -235,5 +405,19 @@ mod tests {
             .collect();
         let got = choose(&["screw", "wrench", "nut"], &before, &grid, &flat);
         assert_eq!((got.eps, &got.thresh[..2]), (20.0, &[0.1, 0.1][..]));
+    }
+
+    /// A later value must score better to win; the model's own value wins
+    /// a tie, so that `tune` changes nothing it cannot improve.
+    #[test]
+    fn ties_go_to_the_models_own_value_then_to_the_first() {
+        let (low, high) = (summary(&[("screw", 0.5)]), summary(&[("screw", 0.6)]));
+        assert!(wins(&low, None, false));
+        assert!(wins(&high, Some(&low), false));
+        assert!(!wins(&low, Some(&high), true), "worse, even if its own");
+        assert!(!wins(&low, Some(&low), false), "a tie keeps the first");
+        assert!(wins(&low, Some(&low), true), "a tie goes to the model's");
+        assert_eq!(with_own(&[0.3, 0.4], 0.4), vec![0.3, 0.4]);
+        assert_eq!(with_own(&[0.3, 0.4], 0.65), vec![0.3, 0.4, 0.65]);
     }
 }

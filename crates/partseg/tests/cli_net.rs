@@ -377,7 +377,10 @@ fn tune_writes_settings_that_segment_reproduces() {
     let original = std::fs::read(&json).unwrap();
     let tune = ["tune", "--model", s(&model), "--data", s(&val)];
     let dry = ok(&[&tune[..], &["--dry-run", "--objects", "wrench"]].concat());
-    assert!(dry.contains("ε   20") && dry.contains("chosen:"), "{dry}");
+    assert!(
+        dry.contains("by RoI NMS IoU") && dry.contains("ε   20") && dry.contains("chosen:"),
+        "{dry}"
+    );
     assert_eq!(std::fs::read(&json).unwrap(), original);
     let nuts = tmp.path().join("nuts");
     synth("nut", &nuts);

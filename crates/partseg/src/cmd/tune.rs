@@ -1,14 +1,14 @@
-//! `partseg tune`: chooses a model's aggregation settings — ε and each
-//! class's sibling-map threshold — on a validation set, and writes them
-//! into its `model.json` when they score better there (see
-//! `partseg_net::tune`).
+//! `partseg tune`: chooses a model's inference settings — the RoI NMS
+//! IoU, ε, each class's sibling-map threshold and the mask-quality power
+//! of the scores — on a validation set, and writes them into its
+//! `model.json` when they score better there (see `partseg_net::tune`).
 
 use anyhow::{bail, Result};
 use indicatif::{ProgressBar, ProgressStyle};
 use partseg_core::eval::Summary;
 use partseg_net::checkpoint;
 use partseg_net::train::load_val_set;
-use partseg_net::tune::{tune, Grid, Settings};
+use partseg_net::tune::{tune, Grid, Settings, Tried};
 use std::path::PathBuf;
 
 #[derive(clap::Args, Debug)]
@@ -57,7 +57,18 @@ pub fn run(args: Args) -> Result<()> {
         bar.set_position(done as u64);
     })?;
     bar.finish_and_clear();
-    println!("AP50 at each threshold (every class), by ε:");
+    let ap50s = |points: &[Tried]| -> String {
+        let cells: Vec<String> = points
+            .iter()
+            .map(|p| format!("{}: {:.3}", p.0, p.1.average.ap50))
+            .collect();
+        cells.join("  ")
+    };
+    println!("AP50 by RoI NMS IoU: {}", ap50s(&tuned.nms));
+    println!(
+        "AP50 at NMS {}, at each sibling threshold (every class), by ε:",
+        tuned.after.0.nms
+    );
     for &eps in &grid.eps {
         let row: Vec<String> = tuned
             .grid
@@ -67,6 +78,7 @@ pub fn run(args: Args) -> Result<()> {
             .collect();
         println!("  ε {eps:>4}  {}", row.join("  "));
     }
+    println!("AP50 by mask-quality power: {}", ap50s(&tuned.power));
     let names: Vec<&str> = model.info.classes.iter().map(|c| c.name.as_str()).collect();
     println!(
         "model's:  {}",
@@ -84,9 +96,7 @@ pub fn run(args: Args) -> Result<()> {
         println!("--dry-run: {} unchanged", args.model.display());
         return Ok(());
     }
-    let (settings, _) = tuned.after;
-    model.info.config.roi.aggregate_eps = settings.eps;
-    model.info.config.roi.class_sibling_thresh = settings.thresh;
+    tuned.after.0.apply(&mut model);
     checkpoint::save_info(&args.model, &model.info)?;
     println!("wrote {}", args.model.join("model.json").display());
     Ok(())
@@ -100,11 +110,13 @@ fn line(s: &Settings, m: &Summary, names: &[&str]) -> String {
         .map(|(n, t)| format!("{n} {t}"))
         .collect();
     format!(
-        "AP50 {:.3} AP75 {:.3} mIoU {:.3}  (ε {}, sibling thresholds {})",
+        "AP50 {:.3} AP75 {:.3} mIoU {:.3}  (NMS {}, ε {}, sibling thresholds {}, power {})",
         m.average.ap50,
         m.average.ap75,
         m.average.miou,
+        s.nms,
         s.eps,
-        t.join(", ")
+        t.join(", "),
+        s.power
     )
 }
