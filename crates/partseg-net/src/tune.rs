@@ -12,7 +12,7 @@
 //! ([`crate::siblings::SiblingMap`]), regroups and scores, and each power
 //! only rescores the kept detections. A threshold mostly changes the
 //! objects of its own class, so each class takes the threshold of its
-//! best AP50 with all classes at that threshold, for each ε; the ε with
+//! best AP50 + AP75 with all classes at that threshold, for each ε; the ε with
 //! the best mean of those wins. The combination is scored as a whole, and
 //! the caller keeps it only if it beats the model's settings.
 
@@ -23,7 +23,7 @@ use crate::train::ValSet;
 use anyhow::Result;
 use partseg_core::aggregate::bidirectional;
 use partseg_core::coco::ResultEntry;
-use partseg_core::eval::{evaluate, Summary};
+use partseg_core::eval::{evaluate, ClassMetrics, Summary};
 use rayon::prelude::*;
 
 /// Detections kept per image and class by the scoring, as in validation.
@@ -105,15 +105,24 @@ pub struct Tuned {
 
 impl Tuned {
     /// Whether the chosen settings beat the model's own on the validation
-    /// set (AP50, then AP75 on a tie).
+    /// set ([`merit`]).
     pub fn improves(&self) -> bool {
         better(&self.after.1, &self.before.1)
     }
 }
 
-/// AP50, then AP75 on a tie.
+/// What `tune` maximises: AP50 + AP75, both targets of a picking cell.
+/// On AP50 alone the L-connector model's validation scenes chose NMS 0.6
+/// for 0.002 AP50 at a cost of 0.011 AP75, and its test scenes lost
+/// both (0.827 / 0.597 → 0.806 / 0.552).
+fn merit(m: &ClassMetrics) -> f64 {
+    m.ap50 + m.ap75
+}
+
+/// Whether `a` scores better than `b`: [`merit`], then AP50 on a tie.
 fn better(a: &Summary, b: &Summary) -> bool {
-    (a.average.ap50, a.average.ap75) > (b.average.ap50, b.average.ap75)
+    let key = |s: &Summary| (merit(&s.average), s.average.ap50);
+    key(a) > key(b)
 }
 
 /// Runs `model` on `val`'s images (restricted to the classes `only`, as
@@ -292,7 +301,7 @@ fn choose(names: &[&str], before: &Settings, grid: &Grid, points: &[Point]) -> S
         let mut sum = 0.0;
         let mut n = 0;
         for (c, &name) in names.iter().enumerate() {
-            let ap = |p: &Point| p.2.per_class.get(name).map_or(-1.0, |m| m.ap50);
+            let ap = |p: &Point| p.2.per_class.get(name).map_or(-1.0, merit);
             // The first best in grid order: ties go to the lower threshold.
             let top = at_eps
                 .iter()
@@ -347,7 +356,6 @@ fn score(model: &Model, val: &ValSet, segs: &mut [Segmented], s: &Settings) -> R
 #[cfg(test)]
 mod tests {
     use super::*;
-    use partseg_core::eval::ClassMetrics;
 
     /// Scores with the given AP50 per class (AP75 and mIoU left at 0).
     fn summary(per_class: &[(&str, f64)]) -> Summary {

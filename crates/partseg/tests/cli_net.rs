@@ -378,7 +378,7 @@ fn tune_writes_settings_that_segment_reproduces() {
     let tune = ["tune", "--model", s(&model), "--data", s(&val)];
     let dry = ok(&[&tune[..], &["--dry-run", "--objects", "wrench"]].concat());
     assert!(
-        dry.contains("by RoI NMS IoU") && dry.contains("ε   20") && dry.contains("chosen:"),
+        dry.contains("by RoI NMS IoU:") && dry.contains("ε   20") && dry.contains("chosen:"),
         "{dry}"
     );
     assert_eq!(std::fs::read(&json).unwrap(), original);
@@ -392,10 +392,26 @@ fn tune_writes_settings_that_segment_reproduces() {
     let out = ok(&tune);
     // "model's:  AP50 0.515 AP75 ...": the number after "AP50".
     let (before, chosen) = (number(&out, "model's:", 1), number(&out, "chosen:", 1));
+    let sum = |label| number(&out, label, 1) + number(&out, label, 3);
     let roi = &read(&json)["config"]["roi"];
-    if out.contains("wrote") {
-        assert!(chosen > before, "{out}");
+    let wrote = out.contains("wrote");
+    if wrote {
+        // Better unrounded; the printed 3 decimals may tie.
+        assert!(sum("chosen:") >= sum("model's:"), "{out}");
         assert_eq!(roi["class_sibling_thresh"].as_array().unwrap().len(), 6);
+        // "chosen: ... (NMS 0.4, ε 20, ..., power 4)": what model.json has.
+        let line = out.lines().find(|l| l.starts_with("chosen:")).unwrap();
+        let value = |key: &str| -> f64 {
+            let rest = line.split(key).nth(1).unwrap();
+            rest.split([',', ')'])
+                .next()
+                .unwrap()
+                .trim()
+                .parse()
+                .unwrap()
+        };
+        assert_eq!(roi["nms"].as_f64(), Some(value("(NMS ")), "{out}");
+        assert_eq!(roi["mask_score_power"].as_f64(), Some(value("power ")));
     } else {
         assert_eq!(std::fs::read(&json).unwrap(), original);
     }
@@ -417,5 +433,6 @@ fn tune_writes_settings_that_segment_reproduces() {
         s(&seg.join("results.json")),
     ]);
     let got = number(&table, "Average", 0);
-    assert!((got - chosen.max(before)).abs() < 1e-3, "{got} vs {out}");
+    let expected = if wrote { chosen } else { before };
+    assert!((got - expected).abs() < 1e-3, "{got} vs {out}");
 }

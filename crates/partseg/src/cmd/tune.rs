@@ -57,28 +57,29 @@ pub fn run(args: Args) -> Result<()> {
         bar.set_position(done as u64);
     })?;
     bar.finish_and_clear();
-    let ap50s = |points: &[Tried]| -> String {
-        let cells: Vec<String> = points
-            .iter()
-            .map(|p| format!("{}: {:.3}", p.0, p.1.average.ap50))
-            .collect();
+    let cell = |value: String, m: &Summary| {
+        format!("{value}: {:.3}/{:.3}", m.average.ap50, m.average.ap75)
+    };
+    let row = |points: &[Tried]| -> String {
+        let cells: Vec<String> = points.iter().map(|p| cell(p.0.to_string(), &p.1)).collect();
         cells.join("  ")
     };
-    println!("AP50 by RoI NMS IoU: {}", ap50s(&tuned.nms));
+    println!("AP50/AP75 (tune maximises their sum):");
+    println!("by RoI NMS IoU: {}", row(&tuned.nms));
     println!(
-        "AP50 at NMS {}, at each sibling threshold (every class), by ε:",
+        "at NMS {}, at each sibling threshold (every class), by ε:",
         tuned.after.0.nms
     );
     for &eps in &grid.eps {
-        let row: Vec<String> = tuned
+        let cells: Vec<String> = tuned
             .grid
             .iter()
             .filter(|p| p.0 == eps)
-            .map(|p| format!("{:.2}: {:.3}", p.1, p.2.average.ap50))
+            .map(|p| cell(format!("{:.2}", p.1), &p.2))
             .collect();
-        println!("  ε {eps:>4}  {}", row.join("  "));
+        println!("  ε {eps:>4}  {}", cells.join("  "));
     }
-    println!("AP50 by mask-quality power: {}", ap50s(&tuned.power));
+    println!("by mask-quality power: {}", row(&tuned.power));
     let names: Vec<&str> = model.info.classes.iter().map(|c| c.name.as_str()).collect();
     println!(
         "model's:  {}",
