@@ -20,7 +20,7 @@
 //! - [`data`], [`train`], [`checkpoint`], [`infer`]: datasets and
 //!   augmentation, the training loop, model folders, and the whole
 //!   image → instances pipeline with `partseg_core::aggregate`;
-//! - [`tune`]: a model's aggregation settings chosen on a validation set.
+//! - [`tune`]: a model's inference settings chosen on a validation set.
 
 pub mod anchors;
 pub mod checkpoint;

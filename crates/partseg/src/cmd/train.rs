@@ -199,7 +199,7 @@ pub fn run(args: Args) -> Result<()> {
     if let Some((info, v)) = load_info(&best).ok().and_then(|i| i.val.map(|v| (i, v))) {
         println!(
             "best by validation AP50: step {} (AP50 {:.3}) in {}; \
-             `partseg tune --model {} --data VAL` chooses its aggregation settings",
+             `partseg tune --model {} --data VAL` chooses its inference settings",
             info.step,
             v.ap50,
             best.display(),
