@@ -44,7 +44,7 @@ pub struct Args {
     pub lr: f64,
     /// How the learning rate falls after warm-up: linear (down to 0 at the
     /// end of the run) or step (×0.1 for the last 20%, the schedule of the
-    /// shipped `default` and L-connector models).
+    /// shipped `default` model).
     #[arg(long, default_value = "linear")]
     pub schedule: Schedule,
     /// Validate and write the model every this many steps (0: at the end only).
