@@ -77,6 +77,7 @@ impl ModelInfo {
 }
 
 /// A loaded model.
+#[derive(Clone)]
 pub struct Model {
     pub net: PartNet,
     pub info: ModelInfo,

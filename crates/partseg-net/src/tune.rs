@@ -12,9 +12,10 @@
 //! ([`crate::siblings::SiblingMap`]), regroups and scores, and each power
 //! only rescores the kept detections. A threshold mostly changes the
 //! objects of its own class, so each class takes the threshold of its
-//! best AP50 + AP75 with all classes at that threshold, for each ε; the ε with
-//! the best mean of those wins. The combination is scored as a whole, and
-//! the caller keeps it only if it beats the model's settings.
+//! best AP50 + AP75 (`merit`) with all classes at that threshold, for
+//! each ε; the ε with the best mean of those wins. Each stage keeps its
+//! choice only if it beats what it started from, and the caller writes
+//! the result only if it beats the model's settings.
 
 use crate::checkpoint::Model;
 use crate::detector::part_score;
@@ -105,7 +106,7 @@ pub struct Tuned {
 
 impl Tuned {
     /// Whether the chosen settings beat the model's own on the validation
-    /// set ([`merit`]).
+    /// set (AP50 + AP75, `merit`).
     pub fn improves(&self) -> bool {
         better(&self.after.1, &self.before.1)
     }
@@ -194,10 +195,7 @@ fn by_nms(
             nms: iou,
             ..before.clone()
         };
-        let mut variant = Model {
-            net: model.net.clone(),
-            info: model.info.clone(),
-        };
+        let mut variant = model.clone();
         s.apply(&mut variant);
         let params = variant.info.aggregate_params();
         let mut segs = Vec::with_capacity(val.images.len());
