@@ -7,7 +7,16 @@
 //! siblings. For every `v ∈ {v}_i` the candidates are the parts j with
 //! `‖(φ_j − φ_i) − v‖ ≤ ε`; of those, `j* = argmin_j min_{v' ∈ {v}_j}
 //! ‖(φ_i − φ_j) − v'‖`, and i–j* is linked only when that back-distance is
-//! also `≤ ε`: the link is confirmed from both ends. Linked parts form
+//! also `≤ ε`: the link is confirmed from both ends. Only parts of one class
+//! are candidates: an object's parts share its class, and in a mixed bin the
+//! offsets of a part often land on a touching part of another object. With
+//! `models/default` (session 20) that raised AP50 / AP75 / mIoU on 12 mixed
+//! scenes from 0.667 / 0.349 / 0.605 to 0.684 / 0.357 / 0.616 (validation
+//! 0.592 → 0.629 AP50); on a bin of one object without `--objects` it
+//! costs the parts that the six-class model takes for another object
+//! (AP50 T-screw 0.515 → 0.503, handle 0.498 → 0.486, tri-sleeve 0.732 →
+//! 0.717) and welds fewer fragments (L-connector 0.581 → 0.623), about
+//! even on the mean. Linked parts form
 //! instances, by union–find over the links taken most certain first (lowest
 //! forward + back error), where a link that would give an object more parts
 //! than it can have is refused: with noisy offsets, one wrong link would
@@ -30,12 +39,11 @@
 //! # The instance
 //! Every group is an instance, a part that links to nothing too. mask =
 //! union of its parts' masks, closed (dilate then erode, radius
-//! `close_radius`) to fill the seams between parts; class = the class with
-//! the largest summed part score; score = mean of its parts' scores (a lone
-//! weak part cannot be lifted by a strong sibling) × its completeness, the
-//! share it has of the part count of its class (the largest cap, as above,
-//! of its parts of that class; for the baseline, their predicted
-//! `|{v}| + 1`).
+//! `close_radius`) to fill the seams between parts; class = its parts'
+//! class; score = mean of its parts' scores (a lone weak part cannot be
+//! lifted by a strong sibling) × its completeness, the share it has of the
+//! part count of its class (the largest cap, as above, of its parts; for the
+//! baseline, their predicted `|{v}| + 1`).
 //!
 //! Completeness ranks fragments below whole objects instead of dropping
 //! them: a part whose links failed, or whose siblings are hidden, often
@@ -56,7 +64,7 @@
 //! by `touch_radius`, since sibling parts touch but do not overlap), solved as
 //! one min-cost assignment of each part to a partner ([`crate::hungarian`],
 //! O(n³)), with an extra "no partner" column per part at cost `max_dist`;
-//! pairs farther than `max_dist` are never linked. Assigned pairs are links;
+//! pairs farther than `max_dist` or of two classes are never linked. Assigned pairs are links;
 //! instances are made as above.
 
 use crate::mask::Mask;
@@ -177,7 +185,7 @@ fn capped_groups(parts: &[PartPred], p: &Params, caps: &[usize]) -> Vec<Vec<usiz
             let target = (phi[i].0 + v.0, phi[i].1 + v.1);
             let best = grid
                 .near(target, p.eps)
-                .filter(|&j| j != i)
+                .filter(|&j| j != i && parts[j].class == parts[i].class)
                 .map(|j| (back(i, j), j))
                 .min_by(|a, b| a.0.total_cmp(&b.0));
             if let Some((back, j)) = best.filter(|b| b.0 <= p.eps) {
@@ -239,7 +247,7 @@ pub fn hungarian(parts: &[PartPred], p: &HungarianParams) -> Vec<Instance> {
             (0..2 * m)
                 .map(|b| match b {
                     b if b >= m => p.max_dist,
-                    b if b == a => never,
+                    b if b == a || parts[multi[a]].class != parts[multi[b]].class => never,
                     b => {
                         let (ci, cj) = (
                             parts[multi[a]].visible_centre,
@@ -272,8 +280,8 @@ pub fn hungarian(parts: &[PartPred], p: &HungarianParams) -> Vec<Instance> {
     )
 }
 
-/// Instances from groups of part indices, `caps[i]` being the most parts of
-/// i's object (module docs). Groups are independent and each instance's
+/// Instances from groups of part indices (each of one class), `caps[i]`
+/// being the most parts of i's object (module docs). Groups are independent and each instance's
 /// union and closing is most of aggregation's time, so they are built
 /// across the cores (in group order).
 fn instances(
@@ -288,13 +296,7 @@ fn instances(
         .filter(|g| !drop_unpaired || g.len() > 1 || caps[g[0]] == 1)
         .map(|g| {
             let mut inst = make_instance(parts, g.clone(), close_radius);
-            // The part count of the object the group is voted to be.
-            let cap = g
-                .iter()
-                .filter(|&&i| parts[i].class == inst.class)
-                .map(|&i| caps[i])
-                .max()
-                .unwrap_or(1);
+            let cap = g.iter().map(|&i| caps[i]).max().unwrap_or(1);
             inst.score *= (g.len() as f64 / cap as f64).min(1.0);
             inst
         })
@@ -309,15 +311,7 @@ fn make_instance(parts: &[PartPred], idx: Vec<usize>, close_radius: u32) -> Inst
             u.or(&parts[i].mask)
         });
     let score = idx.iter().map(|&i| parts[i].score).sum::<f64>() / idx.len() as f64;
-    let mut votes: BTreeMap<u64, f64> = BTreeMap::new();
-    for &i in &idx {
-        *votes.entry(parts[i].class).or_default() += parts[i].score;
-    }
-    let class = votes
-        .into_iter()
-        .max_by(|a, b| a.1.total_cmp(&b.1))
-        .map(|(c, _)| c)
-        .unwrap_or_default();
+    let class = parts[idx[0]].class;
     Instance {
         parts: idx,
         mask: union.close(close_radius),

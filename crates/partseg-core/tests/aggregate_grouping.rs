@@ -137,16 +137,34 @@ fn noisy_offsets_within_epsilon_still_match() {
 }
 
 #[test]
-fn score_is_the_mean_and_class_the_score_weighted_vote() {
-    let mut parts = oracle(&[(l_at(10, 10), 1)]);
+fn score_is_the_mean_of_the_parts() {
+    let mut parts = oracle(&[(l_at(10, 10), 3)]);
     parts[0].score = 0.9;
-    parts[0].class = 3;
     parts[1].score = 0.5;
-    parts[1].class = 4;
     let inst = bidirectional(&parts, &Params::default());
     assert_eq!(inst.len(), 1);
     assert!((inst[0].score - 0.7).abs() < 1e-12);
     assert_eq!(inst[0].class, 3);
+}
+
+#[test]
+fn parts_of_two_classes_are_never_linked() {
+    // One L whose two parts the network gave two classes: their offsets
+    // agree, but an object's parts share its class, so neither grouping
+    // method joins them.
+    let mut parts = oracle(&[(l_at(10, 10), 1)]);
+    parts[1].class = 2;
+    let inst = bidirectional(&parts, &Params::default());
+    assert_eq!(
+        inst.iter().map(|i| i.parts.clone()).collect::<Vec<_>>(),
+        [vec![0], vec![1]]
+    );
+    let hung = hungarian(&parts, &HungarianParams::default());
+    assert_eq!(hung.len(), 2);
+    // Of one class again, both join them.
+    parts[1].class = 1;
+    assert_eq!(bidirectional(&parts, &Params::default()).len(), 1);
+    assert_eq!(hungarian(&parts, &HungarianParams::default()).len(), 1);
 }
 
 #[test]

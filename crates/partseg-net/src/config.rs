@@ -157,7 +157,7 @@ pub struct RoiConfig {
     /// 0.416 → 0.493, valve 0.201 → 0.255, L-connector 0.593 → 0.576).
     #[serde(default = "legacy_sibling_weight")]
     pub sibling_weight: f64,
-    /// A sibling-map peak at least this probable is a v. An inference
+    /// A sibling-map cell at least this probable is a v. An inference
     /// setting (edit `model.json` to change it). Instance AP50 on the
     /// L-connector at ~900 steps: 0.17 at 0.5, 0.28 at 0.15, 0.30 at 0.08;
     /// on the six-object validation set at 1000 steps: 0.046 at 0.5, 0.083

@@ -4,9 +4,21 @@
 //! like the part) is divided into `G × G` cells in its frame. For each
 //! cell the head predicts a logit — "a sibling's complete centre φ lies
 //! in this cell" — and the centre's offset from the cell centre in cell
-//! units. The v's of a part are the cells that are local maxima with
-//! probability ≥ a threshold, best first, at most K = N_max − 1 of them:
-//! the cells are the v-slots and their probabilities the validity.
+//! units. The v's of a part are the cells with probability ≥ a threshold,
+//! best first, at most K = N_max − 1 of them: the cells are the v-slots and
+//! their probabilities the validity.
+//!
+//! Every such cell, not only the local maxima: the siblings of a thin part
+//! lie along its axis, a frame axis, often in neighbouring cells (a
+//! wrench's five parts span 150 px, a cell is 21 px), and reading peaks
+//! alone gave 98% of a wrench model's matched parts fewer v's than they
+//! have siblings. Two cells on one sibling both link to it, which costs
+//! nothing. Measured in session 20, each model tuned under each rule, test
+//! AP50 / AP75 peaks → cells: wrench 0.527 / 0.197 → 0.546 / 0.227,
+//! tri-sleeve 0.908 / 0.731 → 0.918 / 0.739, handle 0.792 / 0.548 → 0.784 /
+//! 0.569; two-part objects have one sibling and do not change;
+//! `models/default` untuned on 12 mixed scenes 0.684 / 0.357 → 0.692 /
+//! 0.351 (validation 0.629 / 0.299 → 0.623 / 0.303).
 //!
 //! Why a map and not K regressed vectors: the siblings of a part are an
 //! unordered set, and which sibling a regressed slot stands for flips
@@ -87,29 +99,17 @@ pub struct SiblingMap {
 }
 
 impl SiblingMap {
-    /// The v's (image axes, px): cells that are ≥ `thresh` and no lower
-    /// than any of their 8 neighbours, most probable first, at most `max`
-    /// of them.
+    /// The v's (image axes, px): the cells that are ≥ `thresh`, most
+    /// probable first, at most `max` of them (module docs).
     pub fn decode(&self, thresh: f64, max: usize) -> Vec<[f64; 2]> {
         let (g, probs, offsets) = (self.grid, &self.probs, &self.offsets);
-        let at = |i: i64, j: i64| {
-            if (0..g as i64).contains(&i) && (0..g as i64).contains(&j) {
-                probs[i as usize * g + j as usize]
-            } else {
-                f32::NEG_INFINITY
-            }
-        };
-        let mut peaks: Vec<(f32, usize)> = (0..g * g)
-            .filter(|&c| {
-                let (i, j) = ((c / g) as i64, (c % g) as i64);
-                let p = probs[c];
-                p as f64 >= thresh && (-1..=1).all(|di| (-1..=1).all(|dj| at(i + di, j + dj) <= p))
-            })
+        let mut cells: Vec<(f32, usize)> = (0..g * g)
+            .filter(|&c| probs[c] as f64 >= thresh)
             .map(|c| (probs[c], c))
             .collect();
-        peaks.sort_by(|a, b| b.0.total_cmp(&a.0));
-        peaks.truncate(max);
-        peaks
+        cells.sort_by(|a, b| b.0.total_cmp(&a.0));
+        cells.truncate(max);
+        cells
             .into_iter()
             .map(|(_, c)| {
                 let (i, j) = (c / g, c % g);
@@ -169,22 +169,30 @@ mod tests {
     }
 
     #[test]
-    fn a_plateau_or_a_weaker_neighbour_is_one_peak_each() {
+    fn siblings_in_neighbouring_cells_are_two_vs() {
+        // A bar-like part's siblings along its axis: two in neighbouring
+        // cells of one row, a weaker one apart, one below the threshold.
         let ctx = RBox::new(0.0, 0.0, 64.0, 64.0, 0.0);
         let mut p = vec![0.0f32; 16];
         p[5] = 0.9; // (1, 1)
-        p[6] = 0.7; // its neighbour (1, 2): not a peak
-        p[15] = 0.6; // (3, 3): a peak of its own
+        p[6] = 0.7; // its neighbour (1, 2)
+        p[15] = 0.6; // (3, 3)
+        p[0] = 0.4; // (0, 0): below 0.5
         let map = SiblingMap {
             ctx,
             grid: 4,
             probs: p,
             offsets: vec![0.0; 32],
         };
-        let got = map.decode(0.5, 3);
-        assert_eq!(got.len(), 2);
-        // Cell (1, 1) centre: frame (1.5/4 − ½)·64 = −8 px on both axes.
-        assert!(close(got[0], [-8.0, -8.0]), "{got:?}");
-        assert!(close(got[1], [24.0, 24.0]), "{got:?}");
+        let got = map.decode(0.5, 5);
+        // Cell (row i, column j) centre: frame ((j + ½)/4 − ½)·64 px.
+        let want = [[-8.0, -8.0], [8.0, -8.0], [24.0, 24.0]];
+        assert_eq!(got.len(), want.len(), "{got:?}");
+        for (g, w) in got.iter().zip(want) {
+            assert!(close(*g, w), "{got:?}");
+        }
+        // The most probable first when `max` cuts.
+        assert_eq!(map.decode(0.5, 2).len(), 2);
+        assert!(close(map.decode(0.5, 1)[0], [-8.0, -8.0]));
     }
 }
