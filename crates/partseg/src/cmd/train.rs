@@ -43,8 +43,8 @@ pub struct Args {
     #[arg(long, default_value_t = 2e-3)]
     pub lr: f64,
     /// How the learning rate falls after warm-up: linear (down to 0 at the
-    /// end of the run) or step (×0.1 for the last 20%, the schedule of the
-    /// shipped `default` model).
+    /// end of the run, as every shipped model was trained) or step (×0.1 for
+    /// the last 20%, which did worse on the same data: docs/experiments.md).
     #[arg(long, default_value = "linear")]
     pub schedule: Schedule,
     /// Validate and write the model every this many steps (0: at the end only).
