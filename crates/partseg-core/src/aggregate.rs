@@ -64,8 +64,8 @@
 //! by `touch_radius`, since sibling parts touch but do not overlap), solved as
 //! one min-cost assignment of each part to a partner ([`crate::hungarian`],
 //! O(n³)), with an extra "no partner" column per part at cost `max_dist`;
-//! pairs farther than `max_dist` or of two classes are never linked. Assigned pairs are links;
-//! instances are made as above.
+//! pairs farther than `max_dist` or of two classes are never linked.
+//! Assigned pairs are links; instances are made as above.
 
 use crate::mask::Mask;
 use rayon::prelude::*;
@@ -281,9 +281,9 @@ pub fn hungarian(parts: &[PartPred], p: &HungarianParams) -> Vec<Instance> {
 }
 
 /// Instances from groups of part indices (each of one class), `caps[i]`
-/// being the most parts of i's object (module docs). Groups are independent and each instance's
-/// union and closing is most of aggregation's time, so they are built
-/// across the cores (in group order).
+/// being the most parts of i's object (module docs). Groups are
+/// independent and each instance's union and closing is most of
+/// aggregation's time, so they are built across the cores (in group order).
 fn instances(
     parts: &[PartPred],
     groups: &[Vec<usize>],
