@@ -68,6 +68,24 @@ pub fn load_gray(path: &Path) -> Result<image::GrayImage> {
     Ok(img.into_luma8())
 }
 
+/// The image files (by extension) directly inside `dir`, sorted by name so
+/// that every machine reads them in the same order.
+pub fn image_files(dir: &Path) -> Result<Vec<std::path::PathBuf>> {
+    const EXTENSIONS: [&str; 6] = ["png", "jpg", "jpeg", "bmp", "tif", "tiff"];
+    let mut paths: Vec<_> = std::fs::read_dir(dir)
+        .with_context(|| format!("{}: cannot read folder", dir.display()))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| {
+            p.is_file()
+                && p.extension()
+                    .and_then(|e| e.to_str())
+                    .is_some_and(|e| EXTENSIONS.contains(&e.to_ascii_lowercase().as_str()))
+        })
+        .collect();
+    paths.sort();
+    Ok(paths)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -94,5 +112,24 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("bad.png"), "{e}");
+    }
+
+    #[test]
+    fn image_files_are_the_folders_images_by_name() {
+        let dir = tempfile::tempdir().unwrap();
+        for f in ["b.PNG", "a.jpg", "c.txt", "d.tiff"] {
+            std::fs::write(dir.path().join(f), b"").unwrap();
+        }
+        std::fs::create_dir(dir.path().join("e.png")).unwrap();
+        let names: Vec<String> = image_files(dir.path())
+            .unwrap()
+            .iter()
+            .map(|p| p.file_name().unwrap().to_string_lossy().into_owned())
+            .collect();
+        assert_eq!(names, ["a.jpg", "b.PNG", "d.tiff"]);
+        let e = image_files(&dir.path().join("missing"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("missing: cannot read folder"), "{e}");
     }
 }

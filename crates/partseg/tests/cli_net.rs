@@ -187,6 +187,48 @@ fn train_segment_resume_and_clear_errors() {
         .unwrap()
         .iter()
         .all(|r| r["file_name"] == "000000.png"));
+    // A folder stands for its images; two images of one name are refused.
+    let folder = tmp.path().join("seg-folder");
+    let images = data.join("images");
+    ok(&[
+        "segment",
+        "--model",
+        s(&model),
+        s(&images),
+        "--out",
+        s(&folder),
+    ]);
+    let names: std::collections::BTreeSet<String> = read(&folder.join("results.json"))
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| r["file_name"].as_str().unwrap().to_string())
+        .collect();
+    assert_eq!(names, ["000000.png", "000001.png"].map(String::from).into());
+    assert!(folder.join("000001.overlay.png").is_file());
+    let twice = tmp.path().join("seg-twice");
+    let e = fails(&[
+        "segment",
+        "--model",
+        s(&model),
+        s(&images),
+        s(&img),
+        "--out",
+        s(&twice),
+    ]);
+    assert!(e.contains("two images named 000000"), "{e}");
+    let empty = tmp.path().join("empty");
+    std::fs::create_dir_all(&empty).unwrap();
+    let e = fails(&[
+        "segment",
+        "--model",
+        s(&model),
+        s(&empty),
+        "--out",
+        s(&twice),
+    ]);
+    assert!(e.contains("empty: folder holds no images"), "{e}");
+    assert!(!twice.exists());
     // `--objects` reaches segment (what it does: partseg-net's tests/only.rs).
     let segments_restricted = |model: &Path, out: &str| {
         let out = tmp.path().join(out);

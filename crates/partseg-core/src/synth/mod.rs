@@ -110,17 +110,7 @@ pub fn template_classes(dir: &Path) -> Result<Vec<ObjectClass>> {
 
 /// The background photos of a folder, each at least `width × height`.
 pub fn load_backgrounds(dir: &Path, width: u32, height: u32) -> Result<Vec<image::GrayImage>> {
-    let mut paths: Vec<_> = std::fs::read_dir(dir)
-        .map_err(|e| anyhow::anyhow!("{}: cannot read backgrounds folder: {e}", dir.display()))?
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| {
-            p.extension().and_then(|e| e.to_str()).is_some_and(|e| {
-                ["png", "jpg", "jpeg", "bmp", "tif", "tiff"]
-                    .contains(&e.to_ascii_lowercase().as_str())
-            })
-        })
-        .collect();
-    paths.sort();
+    let paths = crate::fsio::image_files(dir)?;
     if paths.is_empty() {
         bail!("{}: backgrounds folder holds no images", dir.display());
     }

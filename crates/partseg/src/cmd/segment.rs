@@ -11,9 +11,10 @@ use partseg_core::aggregate::Params;
 use partseg_core::bench::print_table;
 use partseg_core::coco::save_results;
 use partseg_core::draw;
-use partseg_core::fsio::{load_gray, write_png};
+use partseg_core::fsio::{image_files, load_gray, write_png};
 use partseg_net::checkpoint::{self, ModelInfo};
 use partseg_net::infer::{results, segment, Segmented, Timings};
+use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
 #[derive(clap::Args, Debug)]
@@ -21,7 +22,8 @@ pub struct Args {
     /// Model folder written by `partseg train`.
     #[arg(long)]
     pub model: PathBuf,
-    /// Images to segment (grayscale or colour; colour is converted).
+    /// Images to segment (grayscale or colour; colour is converted), or
+    /// folders of them (their PNG, JPEG, BMP and TIFF files).
     #[arg(required = true)]
     pub images: Vec<PathBuf>,
     /// Output folder.
@@ -79,6 +81,37 @@ pub fn only(info: &ModelInfo, names: &[String]) -> Result<Option<Vec<usize>>> {
         .map(Some)
 }
 
+/// The images named on the command line, a folder standing for the images
+/// in it. Two images of one stem would write the same pictures (and results
+/// match ground truth by file name): refused.
+fn image_paths(args: &[PathBuf]) -> Result<Vec<PathBuf>> {
+    let mut paths = Vec::new();
+    for a in args {
+        if a.is_dir() {
+            let inside = image_files(a)?;
+            if inside.is_empty() {
+                bail!("{}: folder holds no images", a.display());
+            }
+            paths.extend(inside);
+        } else {
+            paths.push(a.clone());
+        }
+    }
+    let mut seen: HashMap<_, &PathBuf> = HashMap::new();
+    for p in &paths {
+        let stem = p.file_stem().unwrap_or_default();
+        if let Some(first) = seen.insert(stem, p) {
+            bail!(
+                "{} and {}: two images named {}; their pictures would overwrite each other",
+                first.display(),
+                p.display(),
+                stem.to_string_lossy()
+            );
+        }
+    }
+    Ok(paths)
+}
+
 pub fn run(args: Args) -> Result<()> {
     let mut model = checkpoint::load(&args.model, &partseg_net::device())?;
     let params = params(&model.info, &args)?;
@@ -89,9 +122,9 @@ pub fn run(args: Args) -> Result<()> {
         }
         model.info.config.roi.score_thresh = t;
     }
+    let paths = image_paths(&args.images)?;
     // Read every image first: a bad one fails before anything is written.
-    let images = args
-        .images
+    let images = paths
         .iter()
         .map(|p| load_gray(p))
         .collect::<Result<Vec<_>>>()?;
@@ -99,7 +132,7 @@ pub fn run(args: Args) -> Result<()> {
         .with_context(|| format!("{}: cannot create", args.out.display()))?;
     let mut all = Vec::new();
     let mut times = Vec::new();
-    for (k, (path, img)) in args.images.iter().zip(&images).enumerate() {
+    for (k, (path, img)) in paths.iter().zip(&images).enumerate() {
         let seg = segment(&model, img, &params, only.as_deref());
         let name = path
             .file_name()
