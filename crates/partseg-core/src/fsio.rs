@@ -62,8 +62,20 @@ where
 pub fn load_gray(path: &Path) -> Result<image::GrayImage> {
     let img = image::open(path)
         .map_err(|e| anyhow::anyhow!("{}: cannot decode image: {e}", path.display()))?;
+    nonempty_gray(img).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))
+}
+
+/// [`load_gray`] for an image file held in memory (its format read from
+/// its first bytes).
+pub fn decode_gray(bytes: &[u8]) -> Result<image::GrayImage> {
+    let img =
+        image::load_from_memory(bytes).map_err(|e| anyhow::anyhow!("cannot decode image: {e}"))?;
+    nonempty_gray(img)
+}
+
+fn nonempty_gray(img: image::DynamicImage) -> Result<image::GrayImage> {
     if img.width() == 0 || img.height() == 0 {
-        anyhow::bail!("{}: image is empty (0 pixels)", path.display());
+        anyhow::bail!("image is empty (0 pixels)");
     }
     Ok(img.into_luma8())
 }

@@ -6,6 +6,7 @@
 //! proportion to their own size, not the image's. Pixel `(x, y)` covers the
 //! square `[x, x+1) × [y, y+1)`; its centre is `(x + 0.5, y + 0.5)`.
 
+use imageproc::distance_transform::euclidean_squared_distance_transform;
 use imageproc::region_labelling::{connected_components, Connectivity};
 
 /// An axis-aligned pixel rectangle `[x0, x0+w) × [y0, y0+h)`.
@@ -254,6 +255,35 @@ impl Mask {
             n += 1;
         }
         (n > 0).then(|| (sx / n as f64, sy / n as f64))
+    }
+
+    /// The set pixel farthest from every unset one (outside the image counts
+    /// as unset) and that distance in pixels: the centre of the largest disc
+    /// in the mask, where a suction cup or a gripper finds the most material
+    /// (a ring's centroid lies in its hole). Of equally deep pixels, the
+    /// nearest to the centroid. `None` when empty.
+    pub fn deepest_point(&self) -> Option<((u32, u32), f64)> {
+        let c = self.centroid()?;
+        let w = self.win;
+        // Unset everywhere but the set pixels, with a margin of one: the
+        // window's own border is an edge of the mask.
+        let unset = image::GrayImage::from_fn(w.w + 2, w.h + 2, |x, y| {
+            let set = (1..=w.w).contains(&x)
+                && (1..=w.h).contains(&y)
+                && self.bits[((y - 1) * w.w + x - 1) as usize] != 0;
+            image::Luma([if set { 0 } else { 255 }])
+        });
+        let d2 = euclidean_squared_distance_transform(&unset);
+        let off_centre =
+            |x: u32, y: u32| (x as f64 + 0.5 - c.0).powi(2) + (y as f64 + 0.5 - c.1).powi(2);
+        let (x, y, depth) = self
+            .pixels()
+            .map(|(x, y)| (x, y, d2.get_pixel(x - w.x0 + 1, y - w.y0 + 1).0[0]))
+            .max_by(|a, b| {
+                a.2.total_cmp(&b.2)
+                    .then(off_centre(b.0, b.1).total_cmp(&off_centre(a.0, a.1)))
+            })?;
+        Some(((x, y), depth.sqrt()))
     }
 
     /// Number of pixels set in both masks.
@@ -548,6 +578,30 @@ mod tests {
         assert_eq!(m.area(), 16);
         assert_eq!(m.bbox(), Some(Rect::new(2, 3, 4, 4)));
         assert_eq!(m.centroid(), Some((4.0, 5.0)));
+    }
+
+    #[test]
+    fn the_deepest_point_is_the_centre_of_the_largest_disc_inside() {
+        // A 9 × 5 bar: its middle pixel, 3 from the nearest unset pixel.
+        let bar = Mask::from_fn(20, 20, Rect::new(4, 6, 9, 5), |_, _| true);
+        assert_eq!(bar.deepest_point(), Some(((8, 8), 3.0)));
+        // A ring of radii 4.5 and 8.5 about (10, 10) (its centroid, in the
+        // hole, is unset): a pixel on the band's mid-line, 2 deep.
+        let ring = Mask::from_fn(21, 21, Rect::new(0, 0, 21, 21), |x, y| {
+            let r = ((x as f64 - 10.0).powi(2) + (y as f64 - 10.0).powi(2)).sqrt();
+            (4.5..=8.5).contains(&r)
+        });
+        let ((x, y), depth) = ring.deepest_point().unwrap();
+        assert!(ring.get(x as i64, y as i64) && !ring.get(10, 10));
+        let r = ((x as f64 - 10.0).powi(2) + (y as f64 - 10.0).powi(2)).sqrt();
+        assert!(
+            (5.5..=7.5).contains(&r) && (2.0..=3.0).contains(&depth),
+            "{r} {depth}"
+        );
+        // Cut by the image's edge: the edge counts as the mask's border.
+        let edge = Mask::from_fn(6, 20, Rect::new(0, 0, 6, 20), |_, _| true);
+        assert_eq!(edge.deepest_point().map(|p| p.1), Some(3.0));
+        assert_eq!(Mask::empty(5, 5).deepest_point(), None);
     }
 
     #[test]

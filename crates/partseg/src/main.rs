@@ -34,6 +34,8 @@ enum Command {
     Import(cmd::import::Args),
     /// Make a fresh scene, segment it with the shipped model, score it.
     Demo(cmd::demo::Args),
+    /// Serve a model over HTTP (POST an image to /segment, get its instances as JSON).
+    Serve(cmd::serve::Args),
 }
 
 fn main() {
@@ -56,6 +58,7 @@ fn main() {
         Command::Eval(a) => cmd::eval::run(a),
         Command::Import(a) => cmd::import::run(a),
         Command::Demo(a) => cmd::demo::run(a),
+        Command::Serve(a) => cmd::serve::run(a),
     };
     if let Err(e) = result {
         // One line: the error and its causes, joined.

@@ -288,7 +288,10 @@ fn train_segment_resume_and_clear_errors() {
         "--out",
         s(&out2),
     ]);
-    assert!(e.contains("'nut'") && e.contains("(l-connector)"), "{e}");
+    assert!(
+        e.contains("--objects: 'nut'") && e.contains("(l-connector)"),
+        "{e}"
+    );
     // A corrupt image: an error naming it, nothing written.
     let bad = tmp.path().join("bad.png");
     std::fs::write(&bad, b"not a png at all").unwrap();

@@ -7,6 +7,7 @@ pub mod demo;
 pub mod eval;
 pub mod import;
 pub mod segment;
+pub mod serve;
 pub mod synth;
 pub mod train;
 pub mod tune;

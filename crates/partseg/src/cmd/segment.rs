@@ -12,7 +12,7 @@ use partseg_core::bench::print_table;
 use partseg_core::coco::save_results;
 use partseg_core::draw;
 use partseg_core::fsio::{image_files, load_gray, write_png};
-use partseg_net::checkpoint::{self, ModelInfo};
+use partseg_net::checkpoint::{self, Model, ModelInfo};
 use partseg_net::infer::{results, segment, Segmented, Timings};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -29,6 +29,13 @@ pub struct Args {
     /// Output folder.
     #[arg(long)]
     pub out: PathBuf,
+    #[command(flatten)]
+    pub settings: Settings,
+}
+
+/// The inference flags of `segment` and `serve`.
+#[derive(clap::Args, Debug)]
+pub struct Settings {
     /// Keep parts scoring at least this (default: the model's `roi.score_thresh`).
     #[arg(long)]
     pub score: Option<f64>,
@@ -46,17 +53,26 @@ pub struct Args {
     pub objects: Vec<String>,
 }
 
-/// The model's aggregation parameters, with the flags' overrides.
-fn params(info: &ModelInfo, args: &Args) -> Result<Params> {
-    let mut p = info.aggregate_params();
-    p.drop_unpaired = args.drop_unpaired;
-    if let Some(eps) = args.eps {
-        if !(eps.is_finite() && eps > 0.0) {
-            bail!("--eps must be a positive number of pixels, not {eps}");
+impl Settings {
+    /// Checks the flags, sets `--score` in the model, and gives the
+    /// aggregation parameters and the class indices of `--objects`.
+    pub fn apply(&self, model: &mut Model) -> Result<(Params, Option<Vec<usize>>)> {
+        let mut p = model.info.aggregate_params();
+        p.drop_unpaired = self.drop_unpaired;
+        if let Some(eps) = self.eps {
+            if !(eps.is_finite() && eps > 0.0) {
+                bail!("--eps must be a positive number of pixels, not {eps}");
+            }
+            p.eps = eps;
         }
-        p.eps = eps;
+        if let Some(t) = self.score {
+            if !(0.0..=1.0).contains(&t) {
+                bail!("--score must lie in [0, 1], not {t}");
+            }
+            model.info.config.roi.score_thresh = t;
+        }
+        Ok((p, only(&model.info, &self.objects).context("--objects")?))
     }
-    Ok(p)
 }
 
 /// The class indices of the objects named by `--objects`; `None` for all.
@@ -72,10 +88,7 @@ pub fn only(info: &ModelInfo, names: &[String]) -> Result<Option<Vec<usize>>> {
         .iter()
         .map(|n| match info.classes.iter().position(|c| &c.name == n) {
             Some(i) => Ok(i),
-            None => bail!(
-                "--objects: '{n}' is not an object of this model ({})",
-                known()
-            ),
+            None => bail!("'{n}' is not an object of this model ({})", known()),
         })
         .collect::<Result<Vec<_>>>()
         .map(Some)
@@ -114,14 +127,7 @@ fn image_paths(args: &[PathBuf]) -> Result<Vec<PathBuf>> {
 
 pub fn run(args: Args) -> Result<()> {
     let mut model = checkpoint::load(&args.model, &partseg_net::device())?;
-    let params = params(&model.info, &args)?;
-    let only = only(&model.info, &args.objects)?;
-    if let Some(t) = args.score {
-        if !(0.0..=1.0).contains(&t) {
-            bail!("--score must lie in [0, 1], not {t}");
-        }
-        model.info.config.roi.score_thresh = t;
-    }
+    let (params, only) = args.settings.apply(&mut model)?;
     let paths = image_paths(&args.images)?;
     // Read every image first: a bad one fails before anything is written.
     let images = paths

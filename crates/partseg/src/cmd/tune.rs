@@ -3,7 +3,7 @@
 //! of the scores — on a validation set, and writes them into its
 //! `model.json` when they score better there (see `partseg_net::tune`).
 
-use anyhow::{bail, Result};
+use anyhow::{bail, Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
 use partseg_core::eval::Summary;
 use partseg_net::checkpoint;
@@ -30,7 +30,7 @@ pub struct Args {
 
 pub fn run(args: Args) -> Result<()> {
     let mut model = checkpoint::load(&args.model, &partseg_net::device())?;
-    let only = super::segment::only(&model.info, &args.objects)?;
+    let only = super::segment::only(&model.info, &args.objects).context("--objects")?;
     let val = load_val_set(&args.data)?;
     if val.images.is_empty() {
         bail!("{}: the dataset has no images", args.data.display());

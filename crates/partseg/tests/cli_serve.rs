@@ -1,0 +1,182 @@
+//! `partseg serve` over real HTTP: a shipped model answers `/segment` with
+//! `partseg segment`'s instances for the same image, each with a pick point
+//! inside its mask, and bad requests get JSON errors with their status.
+
+use partseg_core::coco::RleJson;
+use std::io::{BufRead, BufReader, Read, Write};
+use std::net::TcpStream;
+use std::path::Path;
+use std::process::{Child, Command, Stdio};
+
+/// The server process, killed when the test ends (or fails).
+struct Server(Child);
+
+impl Drop for Server {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+/// One HTTP/1.1 request; the status and the parsed JSON body.
+fn request(addr: &str, head: &str, body: &[u8]) -> (u16, serde_json::Value) {
+    announce(addr, head, body.len(), body)
+}
+
+/// A request that says it has `length` bytes of body and sends `body`
+/// (fewer, for a body the server refuses before reading it).
+fn announce(addr: &str, head: &str, length: usize, body: &[u8]) -> (u16, serde_json::Value) {
+    let mut s = TcpStream::connect(addr).unwrap();
+    let req = format!(
+        "{head} HTTP/1.1\r\nHost: {addr}\r\nContent-Length: {length}\r\nConnection: close\r\n\r\n"
+    );
+    s.write_all(req.as_bytes()).unwrap();
+    s.write_all(body).unwrap();
+    let mut raw = Vec::new();
+    s.read_to_end(&mut raw).unwrap();
+    let text = String::from_utf8(raw).unwrap();
+    let (top, json) = text.split_once("\r\n\r\n").unwrap();
+    let status = top.split_whitespace().nth(1).unwrap().parse().unwrap();
+    (status, serde_json::from_str(json).unwrap())
+}
+
+fn run_ok(args: &[&str]) {
+    let o = Command::new(env!("CARGO_BIN_EXE_partseg"))
+        .args(args)
+        .output()
+        .unwrap();
+    assert!(
+        o.status.success(),
+        "{args:?}: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+}
+
+#[test]
+fn serve_answers_with_segments_instances_and_clear_errors() {
+    let model = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/l-connector");
+    let model = model.to_str().unwrap();
+    let tmp = tempfile::tempdir().unwrap();
+    let data = tmp.path().join("data");
+    let seg = tmp.path().join("seg");
+    let d = data.to_str().unwrap();
+    run_ok(&[
+        "synth",
+        "--objects",
+        "l-connector",
+        "--scenes",
+        "1",
+        "--per-scene",
+        "25",
+        "--seed",
+        "5",
+        "--out",
+        d,
+    ]);
+    let img = data.join("images/000000.png");
+    run_ok(&[
+        "segment",
+        "--model",
+        model,
+        img.to_str().unwrap(),
+        "--out",
+        seg.to_str().unwrap(),
+    ]);
+
+    let mut child = Command::new(env!("CARGO_BIN_EXE_partseg"))
+        .args([
+            "serve",
+            "--model",
+            model,
+            "--addr",
+            "127.0.0.1:0",
+            "--max-mib",
+            "1",
+        ])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut first = String::new();
+    BufReader::new(child.stdout.take().unwrap())
+        .read_line(&mut first)
+        .unwrap();
+    let _server = Server(child);
+    let addr = first
+        .split("http://")
+        .nth(1)
+        .and_then(|r| r.split_whitespace().next())
+        .unwrap_or_else(|| panic!("no address in: {first}"))
+        .to_string();
+
+    let (status, health) = request(&addr, "GET /health", b"");
+    assert_eq!(status, 200);
+    assert_eq!(health["objects"], serde_json::json!(["l-connector"]));
+
+    let png = std::fs::read(&img).unwrap();
+    let (status, got) = request(&addr, "POST /segment", &png);
+    assert_eq!(status, 200, "{got}");
+    assert_eq!(
+        (got["width"].as_u64(), got["height"].as_u64()),
+        (Some(640), Some(480))
+    );
+    let found = got["instances"].as_array().unwrap();
+    assert!(found.len() >= 15, "{} instances", found.len());
+    // The same instances as `segment` (its results are in no order).
+    let key = |v: &serde_json::Value| {
+        let score = (v["score"].as_f64().unwrap() * 1e9).round() as i64;
+        (
+            score,
+            v["segmentation"]["counts"].as_str().unwrap().to_string(),
+        )
+    };
+    let mut ours: Vec<_> = found.iter().map(key).collect();
+    let seg_json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(seg.join("results.json")).unwrap()).unwrap();
+    let mut theirs: Vec<_> = seg_json.as_array().unwrap().iter().map(key).collect();
+    assert!(ours.windows(2).all(|w| w[0].0 >= w[1].0), "best first");
+    ours.sort();
+    theirs.sort();
+    assert_eq!(ours, theirs);
+    for f in found {
+        let rle: RleJson = serde_json::from_value(f["segmentation"].clone()).unwrap();
+        let mask = partseg_core::rle::json_to_mask(&rle).unwrap();
+        let (x, y) = (
+            f["pick"][0].as_i64().unwrap(),
+            f["pick"][1].as_i64().unwrap(),
+        );
+        assert!(mask.get(x, y), "pick {x},{y} outside its mask");
+        assert!(f["pick_depth"].as_f64().unwrap() >= 1.0);
+        assert_eq!(f["area"].as_u64(), Some(mask.area()));
+        assert_eq!(f["object"], "l-connector");
+        assert!(!f["parts"].as_array().unwrap().is_empty());
+    }
+
+    let err = |head: &str, body: &[u8], status: u16, text: &str| {
+        let (got, json) = request(&addr, head, body);
+        let msg = json["error"].as_str().unwrap_or_default();
+        assert!(got == status && msg.contains(text), "{head}: {got} {json}");
+    };
+    err("POST /segment", b"not an image", 400, "cannot decode image");
+    err("POST /segment", b"", 400, "no image");
+    err(
+        "POST /segment?objects=nut",
+        &png,
+        400,
+        "'nut' is not an object",
+    );
+    err(
+        "POST /segment?colour=red",
+        &png,
+        400,
+        "unknown query parameter 'colour'",
+    );
+    let (status, json) = announce(&addr, "POST /segment", 2 << 20, b"");
+    assert_eq!(status, 413, "{json}");
+    assert!(json["error"].as_str().unwrap().contains("over 1 MiB"));
+    err("GET /segment", b"", 405, "not allowed");
+    err("GET /pick", b"", 404, "no such endpoint");
+    // Still serving after the errors; `objects` may be percent-encoded.
+    let (status, _) = request(&addr, "POST /segment?objects=l%2Dconnector", &png);
+    assert_eq!(status, 200);
+}
