@@ -2,7 +2,8 @@
 //! output folder, `results.json` (COCO results; every entry carries its
 //! image's `file_name`), and per image `<stem>.ids.png` (16-bit instance
 //! IDs, 0 = background, 1 = best score) and `<stem>.overlay.png`
-//! (instances tinted and outlined, part boxes drawn). Prints the time of
+//! (instances tinted and outlined, part boxes drawn, each instance's pick
+//! point a white dot: [`partseg_core::mask::Mask::deepest_point`]). Prints the time of
 //! each stage: network, mask pasting, aggregation.
 
 use anyhow::{bail, Context, Result};
@@ -213,6 +214,13 @@ pub fn write_pictures(
     }
     for d in &seg.detections {
         draw::polygon(&mut rgb, &d.rbox.corners(), Rgb([255, 255, 255]));
+    }
+    for inst in &seg.instances {
+        if let Some(((x, y), _)) = inst.mask.deepest_point() {
+            let c = (x as f64 + 0.5, y as f64 + 0.5);
+            draw::dot(&mut rgb, c, 3, Rgb([0, 0, 0]));
+            draw::dot(&mut rgb, c, 2, Rgb([255, 255, 255]));
+        }
     }
     write_png(&out.join(format!("{stem}.overlay.png")), &rgb)
 }

@@ -128,11 +128,10 @@ impl Service {
         let post = *req.method() == tiny_http::Method::Post;
         match path {
             "/health" if get => (200, self.health()),
-            "/segment" if post => match self.objects_of(query) {
-                Ok(only) => self.read_body(req).and_then(|b| self.segment(&b, only)),
-                Err(e) => Err(e),
-            }
-            .unwrap_or_else(|e| e),
+            "/segment" if post => self
+                .objects_of(query)
+                .and_then(|only| self.segment(&self.read_body(req)?, only))
+                .unwrap_or_else(|e| e),
             "/health" | "/segment" => {
                 error(405, format!("{} {path}: method not allowed", req.method()))
             }
