@@ -92,7 +92,7 @@ pub fn run(args: Args) -> Result<()> {
         name: args.model.display().to_string(),
         params,
         only,
-        max_bytes: args.max_mib << 20,
+        max_bytes: args.max_mib.saturating_mul(1 << 20),
     };
     // The first line says where it listens (a caller that asked for port 0 reads it).
     println!(
