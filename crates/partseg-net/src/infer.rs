@@ -29,6 +29,16 @@ pub struct Segmented {
     pub timings: Timings,
 }
 
+impl Segmented {
+    /// Indices of the instances, best score first: the order the ID map,
+    /// the overlay's colours and `serve`'s answer rank them in.
+    pub fn best_first(&self) -> Vec<usize> {
+        let mut order: Vec<usize> = (0..self.instances.len()).collect();
+        order.sort_by(|&a, &b| self.instances[b].score.total_cmp(&self.instances[a].score));
+        order
+    }
+}
+
 /// Runs the whole pipeline on a grayscale image; `params` are usually
 /// the model's own ([`crate::checkpoint::ModelInfo::aggregate_params`]);
 /// `only`: the class indices the image may hold (see [`detect`]).

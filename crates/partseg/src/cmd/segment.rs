@@ -194,8 +194,7 @@ pub fn write_pictures(
         .map(|s| s.to_string_lossy().into_owned())
         .unwrap_or_else(|| "image".into());
     let (w, h) = img.dimensions();
-    let mut order: Vec<usize> = (0..seg.instances.len()).collect();
-    order.sort_by(|&a, &b| seg.instances[b].score.total_cmp(&seg.instances[a].score));
+    let order = seg.best_first();
     let mut ids: ImageBuffer<Luma<u16>, Vec<u16>> = ImageBuffer::new(w, h);
     for (rank, &i) in order.iter().enumerate() {
         for (x, y) in seg.instances[i].mask.pixels() {

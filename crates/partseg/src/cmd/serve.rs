@@ -205,8 +205,7 @@ impl Service {
         }
         let img = decode_gray(body).map_err(|e| error(400, format!("request body: {e}")))?;
         let seg = segment(&self.model, &img, &self.params, only.as_deref());
-        let mut order: Vec<usize> = (0..seg.instances.len()).collect();
-        order.sort_by(|&a, &b| seg.instances[b].score.total_cmp(&seg.instances[a].score));
+        let order = seg.best_first();
         let found: Vec<Found> = order
             .iter()
             .filter_map(|&i| {
