@@ -1,6 +1,7 @@
 //! The `partseg` command line: one subcommand per pipeline stage.
 
 mod cmd;
+mod http;
 
 use clap::{Parser, Subcommand};
 

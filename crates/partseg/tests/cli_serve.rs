@@ -27,6 +27,9 @@ fn request(addr: &str, head: &str, body: &[u8]) -> (u16, serde_json::Value) {
 /// (fewer, for a body the server refuses before reading it).
 fn announce(addr: &str, head: &str, length: usize, body: &[u8]) -> (u16, serde_json::Value) {
     let mut s = TcpStream::connect(addr).unwrap();
+    // A server that never answers fails the test instead of hanging it.
+    s.set_read_timeout(Some(std::time::Duration::from_secs(120)))
+        .unwrap();
     let req = format!(
         "{head} HTTP/1.1\r\nHost: {addr}\r\nContent-Length: {length}\r\nConnection: close\r\n\r\n"
     );
@@ -38,6 +41,61 @@ fn announce(addr: &str, head: &str, length: usize, body: &[u8]) -> (u16, serde_j
     let (top, json) = text.split_once("\r\n\r\n").unwrap();
     let status = top.split_whitespace().nth(1).unwrap().parse().unwrap();
     (status, serde_json::from_str(json).unwrap())
+}
+
+/// `partseg serve --model model` on a free port (at most 1 MiB a body)
+/// with `more` arguments: the process and its address.
+fn start(model: &str, more: &[&str]) -> (Server, String) {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_partseg"))
+        .args([
+            "serve",
+            "--model",
+            model,
+            "--addr",
+            "127.0.0.1:0",
+            "--max-mib",
+            "1",
+        ])
+        .args(more)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut first = String::new();
+    BufReader::new(child.stdout.take().unwrap())
+        .read_line(&mut first)
+        .unwrap();
+    let server = Server(child);
+    let addr = first
+        .split("http://")
+        .nth(1)
+        .and_then(|r| r.split_whitespace().next())
+        .unwrap_or_else(|| panic!("no address in: {first}"))
+        .to_string();
+    (server, addr)
+}
+
+/// A connection that announces a 100 kB image and sends 10 bytes of it
+/// (tiny_http reads bodies of up to 1 kB before handing the request on).
+fn stall(addr: &str) -> TcpStream {
+    let mut s = TcpStream::connect(addr).unwrap();
+    let head = format!("POST /segment HTTP/1.1\r\nHost: {addr}\r\nContent-Length: 100000\r\n\r\n");
+    s.write_all(head.as_bytes()).unwrap();
+    s.write_all(&[0; 10]).unwrap();
+    s
+}
+
+/// Polls `/health` until `pending` requests are admitted (a minute at most).
+fn wait_pending(addr: &str, pending: u64) {
+    for _ in 0..600 {
+        let (status, health) = request(addr, "GET /health", b"");
+        assert_eq!(status, 200);
+        if health["pending"].as_u64() == Some(pending) {
+            return;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(100));
+    }
+    panic!("never {pending} pending");
 }
 
 fn run_ok(args: &[&str]) {
@@ -83,32 +141,7 @@ fn serve_answers_with_segments_instances_and_clear_errors() {
         seg.to_str().unwrap(),
     ]);
 
-    let mut child = Command::new(env!("CARGO_BIN_EXE_partseg"))
-        .args([
-            "serve",
-            "--model",
-            model,
-            "--addr",
-            "127.0.0.1:0",
-            "--max-mib",
-            "1",
-        ])
-        .stdout(Stdio::piped())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
-    let mut first = String::new();
-    BufReader::new(child.stdout.take().unwrap())
-        .read_line(&mut first)
-        .unwrap();
-    let _server = Server(child);
-    let addr = first
-        .split("http://")
-        .nth(1)
-        .and_then(|r| r.split_whitespace().next())
-        .unwrap_or_else(|| panic!("no address in: {first}"))
-        .to_string();
-
+    let (_server, addr) = start(model, &[]);
     let (status, health) = request(&addr, "GET /health", b"");
     assert_eq!(status, 200);
     assert_eq!(health["objects"], serde_json::json!(["l-connector"]));
@@ -179,4 +212,69 @@ fn serve_answers_with_segments_instances_and_clear_errors() {
     // Still serving after the errors; `objects` may be percent-encoded.
     let (status, _) = request(&addr, "POST /segment?objects=l%2Dconnector", &png);
     assert_eq!(status, 200);
+}
+
+#[test]
+fn stalled_clients_hold_up_nobody_time_out_and_too_many_are_refused() {
+    let model = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/valve");
+    let model = model.to_str().unwrap();
+    let tmp = tempfile::tempdir().unwrap();
+    let d = tmp.path().join("data");
+    run_ok(&[
+        "synth",
+        "--objects",
+        "valve",
+        "--scenes",
+        "1",
+        "--per-scene",
+        "20",
+        "--seed",
+        "3",
+        "--out",
+        d.to_str().unwrap(),
+    ]);
+    let png = std::fs::read(d.join("images/000000.png")).unwrap();
+    let (_server, addr) = start(model, &[]);
+
+    // One client stops halfway through its upload: health checks and
+    // other images are still answered.
+    let first = stall(&addr);
+    wait_pending(&addr, 1);
+    let (status, got) = request(&addr, "POST /segment", &png);
+    assert_eq!(status, 200, "{got}");
+    assert!(!got["instances"].as_array().unwrap().is_empty());
+
+    // 32 connections open at once: the next is refused, not queued.
+    let mut stalled: Vec<TcpStream> = (1..31).map(|_| stall(&addr)).collect();
+    stalled.push(first);
+    // The 32nd connection is this health check.
+    wait_pending(&addr, 31);
+    stalled.push(stall(&addr));
+    // Health checks are answered until the server has taken the 32nd
+    // stalled connection (two connections may reach it in either order).
+    let busy = (0..600).find_map(|_| {
+        let (status, json) = request(&addr, "GET /health", b"");
+        std::thread::sleep(std::time::Duration::from_millis(100));
+        (status != 200).then_some((status, json))
+    });
+    let (status, json) = busy.expect("never busy");
+    assert_eq!(status, 503, "{json}");
+    assert!(json["error"].as_str().unwrap().contains("busy"), "{json}");
+    // A client that hangs up frees its place.
+    drop(stalled.pop());
+    drop(stalled.pop());
+    wait_pending(&addr, 30);
+    let (status, got) = request(&addr, "POST /segment", &png);
+    assert_eq!(status, 200, "{got}");
+
+    // With `--timeout 1`, a stalled upload is answered 408.
+    let (_quick, addr) = start(model, &["--timeout", "1"]);
+    let mut slow = stall(&addr);
+    slow.set_read_timeout(Some(std::time::Duration::from_secs(60)))
+        .unwrap();
+    let mut answer = String::new();
+    slow.read_to_string(&mut answer).unwrap();
+    assert!(answer.starts_with("HTTP/1.1 408 "), "{answer}");
+    assert!(answer.contains("--timeout"), "{answer}");
+    wait_pending(&addr, 0);
 }

@@ -1,7 +1,13 @@
 //! `partseg serve`: a model behind HTTP, for a robot cell's controller.
-//! Requests are answered one at a time: the network already uses every core.
+//! Each connection has a thread of its own that reads its request (within
+//! `--timeout` seconds, else 408); the images are segmented one at a
+//! time, in the order their uploads end, by one worker (the network
+//! already uses every core). So a health check never waits for a
+//! segmentation, and a slow or stalled client holds up nobody else.
 //!
-//! - `GET /health` → `{"status": "ok", "model": …, "objects": [names]}`.
+//! - `GET /health` → `{"status": "ok", "model": …, "objects": [names],
+//!   "pending": n}` (n: `/segment` requests read or being read and not yet
+//!   answered).
 //! - `POST /segment[?objects=a,b]`, the body an image file (PNG, JPEG, BMP,
 //!   TIFF; colour is converted) → `{"width", "height", "instances",
 //!   "timings_ms"}`, the instances best first, each with its `object`,
@@ -11,24 +17,30 @@
 //!   finds the most material), `segmentation` (COCO RLE) and `parts` (their
 //!   rotated boxes). `objects` replaces `--objects` for that request.
 //! - Anything else: `{"error": "…"}` with 400 (an image that does not
-//!   decode, a bad query), 404, 405 or 413 (an image over `--max-mib`).
+//!   decode, a bad query or request), 404, 405, 408 (a request not sent
+//!   within `--timeout`), 411 (a chunked body), 413 (an image over
+//!   `--max-mib`) or 503 (already [`MAX_CONNECTIONS`] connections open).
 //!
 //! Its instances are `partseg segment`'s for the same image and settings.
 
 use super::segment::{only, Settings};
-use anyhow::{anyhow, Result};
+use crate::http::{self, Failed, Head};
+use anyhow::{Context, Result};
 use partseg_core::aggregate::Params;
 use partseg_core::coco::RleJson;
 use partseg_core::fsio::decode_gray;
 use partseg_core::rbox::RBox;
 use partseg_core::rle::mask_to_json;
-use partseg_net::checkpoint::{self, Model};
+use partseg_net::checkpoint::{self, Model, ModelInfo};
 use partseg_net::infer::segment;
 use serde::Serialize;
 use serde_json::{json, Value};
-use std::io::{Read, Write};
+use std::io::Write;
+use std::net::{TcpListener, TcpStream};
 use std::path::PathBuf;
-use std::time::Instant;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::{mpsc, Arc};
+use std::time::{Duration, Instant};
 
 #[derive(clap::Args, Debug)]
 pub struct Args {
@@ -41,6 +53,9 @@ pub struct Args {
     /// The largest image file accepted, MiB.
     #[arg(long, default_value_t = 64)]
     pub max_mib: usize,
+    /// Seconds a client has to send its whole request (else 408).
+    #[arg(long, default_value_t = 30.0)]
+    pub timeout: f64,
     #[command(flatten)]
     pub settings: Settings,
 }
@@ -59,13 +74,35 @@ struct Found<'a> {
     parts: Vec<RBox>,
 }
 
-/// What every request is answered from.
-struct Service {
-    model: Model,
+/// Connections open at once (each a thread); more are answered 503 and
+/// closed at once. A robot cell's controller needs one or two.
+const MAX_CONNECTIONS: usize = 32;
+
+/// What the connection threads answer from: the model's description (the
+/// worker owns the network).
+struct Front {
+    info: ModelInfo,
     name: String,
-    params: Params,
     only: Option<Vec<usize>>,
     max_bytes: usize,
+    timeout: Duration,
+    /// Connections open.
+    open: AtomicUsize,
+    /// `/segment` requests whose head has been read, not yet answered.
+    pending: AtomicUsize,
+}
+
+/// A `/segment` image for the worker, and where its answer goes.
+struct Job {
+    body: Vec<u8>,
+    only: Option<Vec<usize>>,
+    reply: mpsc::Sender<Reply>,
+}
+
+/// The network: one image at a time.
+struct Worker {
+    model: Model,
+    params: Params,
 }
 
 /// An HTTP status and its JSON body.
@@ -81,87 +118,168 @@ pub fn run(args: Args) -> Result<()> {
     if args.max_mib == 0 {
         anyhow::bail!("--max-mib must be at least 1");
     }
-    let server = tiny_http::Server::http(&args.addr)
-        .map_err(|e| anyhow!("{}: cannot listen: {e}", args.addr))?;
-    let addr = server
-        .server_addr()
-        .to_ip()
+    if !(args.timeout.is_finite() && args.timeout > 0.0 && args.timeout <= 86_400.0) {
+        anyhow::bail!(
+            "--timeout must be a number of seconds in (0, 86400], not {}",
+            args.timeout
+        );
+    }
+    let listener =
+        TcpListener::bind(&args.addr).with_context(|| format!("{}: cannot listen", args.addr))?;
+    let addr = listener
+        .local_addr()
         .map_or(args.addr.clone(), |a| a.to_string());
-    let service = Service {
-        model,
+    let front = Arc::new(Front {
+        info: model.info.clone(),
         name: args.model.display().to_string(),
-        params,
         only,
         max_bytes: args.max_mib.saturating_mul(1 << 20),
-    };
+        timeout: Duration::from_secs_f64(args.timeout),
+        open: AtomicUsize::new(0),
+        pending: AtomicUsize::new(0),
+    });
+    let jobs = spawn_worker(Worker { model, params });
     // The first line says where it listens (a caller that asked for port 0 reads it).
     println!(
         "serving {} on http://{addr} (POST /segment, GET /health)",
-        service.name
+        front.name
     );
     std::io::stdout().flush()?;
-    for mut req in server.incoming_requests() {
-        let t0 = Instant::now();
-        let (status, body) = service.answer(&mut req);
-        eprintln!(
-            "{} {} {status} {:.0} ms",
-            req.method(),
-            req.url(),
-            t0.elapsed().as_secs_f64() * 1e3
-        );
-        let header = tiny_http::Header::from_bytes("Content-Type", "application/json")
-            .map_err(|_| anyhow!("Content-Type header"))?;
-        let response = tiny_http::Response::from_string(body.to_string())
-            .with_status_code(status)
-            .with_header(header);
-        // A client that hung up has no answer to take.
-        let _ = req.respond(response);
+    for stream in listener.incoming() {
+        match stream {
+            Ok(stream) => front.accept(stream, &jobs),
+            Err(e) => {
+                // Out of file descriptors, say: the next accept may work.
+                eprintln!("accept: {e}");
+                std::thread::sleep(Duration::from_millis(50));
+            }
+        }
     }
     Ok(())
 }
 
-impl Service {
-    fn answer(&self, req: &mut tiny_http::Request) -> Reply {
-        let url = req.url().to_string();
-        let (path, query) = url.split_once('?').unwrap_or((&url, ""));
-        let get = *req.method() == tiny_http::Method::Get;
-        let post = *req.method() == tiny_http::Method::Post;
-        match path {
-            "/health" if get => (200, self.health()),
-            "/segment" if post => self
-                .objects_of(query)
-                .and_then(|only| self.segment(&self.read_body(req)?, only))
-                .unwrap_or_else(|e| e),
-            "/health" | "/segment" => {
-                error(405, format!("{} {path}: method not allowed", req.method()))
+/// Starts the thread that segments the jobs sent to the returned channel
+/// in the order they come.
+fn spawn_worker(worker: Worker) -> mpsc::Sender<Job> {
+    let (tx, rx) = mpsc::channel::<Job>();
+    std::thread::spawn(move || {
+        for job in rx {
+            let reply = worker.segment(&job.body, job.only).unwrap_or_else(|e| e);
+            // The connection thread waits for it, unless it has gone.
+            let _ = job.reply.send(reply);
+        }
+    });
+    tx
+}
+
+/// The worker's answer to `body`, in turn.
+fn queue(jobs: &mpsc::Sender<Job>, body: Vec<u8>, only: Option<Vec<usize>>) -> Reply {
+    let (tx, rx) = mpsc::channel();
+    let job = Job {
+        body,
+        only,
+        reply: tx,
+    };
+    let stopped = || error(500, "the segmenting thread stopped");
+    // The worker only stops if it panicked.
+    match jobs.send(job) {
+        Ok(()) => rx.recv().unwrap_or_else(|_| stopped()),
+        Err(_) => stopped(),
+    }
+}
+
+impl Front {
+    /// Serves `stream` on a thread of its own, or answers 503 when
+    /// [`MAX_CONNECTIONS`] are open.
+    fn accept(self: &Arc<Self>, stream: TcpStream, jobs: &mpsc::Sender<Job>) {
+        if self.open.fetch_add(1, Ordering::SeqCst) >= MAX_CONNECTIONS {
+            self.open.fetch_sub(1, Ordering::SeqCst);
+            let msg = format!("busy: {MAX_CONNECTIONS} connections open, try again");
+            eprintln!("refused a connection: {msg}");
+            let (status, body) = error(503, msg);
+            // On a thread of its own too: the answer drains the request.
+            std::thread::spawn(move || http::respond(stream, status, &body.to_string(), true));
+            return;
+        }
+        let (front, jobs) = (self.clone(), jobs.clone());
+        std::thread::spawn(move || {
+            front.serve(stream, &jobs);
+            front.open.fetch_sub(1, Ordering::SeqCst);
+        });
+    }
+
+    /// Reads one request, answers it, logs it on stderr.
+    fn serve(&self, mut stream: TcpStream, jobs: &mpsc::Sender<Job>) {
+        let t0 = Instant::now();
+        let deadline = t0 + self.timeout;
+        let (what, outcome) = match http::read_head(&mut stream, deadline) {
+            Ok(head) => (
+                format!("{} {}", head.method, head.target),
+                self.answer(&mut stream, head, deadline, jobs),
+            ),
+            Err(failed) => ("(unread request)".to_string(), Err(failed)),
+        };
+        let ((status, body), unread) = match outcome {
+            Ok(reply) => (reply, false),
+            Err(Failed::Answer(status, msg)) => (error(status, msg), true),
+            Err(Failed::Gone) => return eprintln!("{what}: the client hung up"),
+        };
+        let ms = t0.elapsed().as_secs_f64() * 1e3;
+        eprintln!("{what} {status} {ms:.0} ms");
+        http::respond(stream, status, &body.to_string(), unread);
+    }
+
+    /// The answer to the request `head` begins; `Err` for the requests
+    /// whose body is left unread (and for a client that hung up).
+    fn answer(
+        &self,
+        stream: &mut TcpStream,
+        head: Head,
+        deadline: Instant,
+        jobs: &mpsc::Sender<Job>,
+    ) -> Result<Reply, Failed> {
+        let (path, query) = head.target.split_once('?').unwrap_or((&head.target, ""));
+        match (path, head.method.as_str()) {
+            ("/health", "GET") => Ok((200, self.health())),
+            ("/segment", "POST") => {
+                let only = self.objects_of(query).map_err(|m| Failed::Answer(400, m))?;
+                if head.length > self.max_bytes {
+                    let mib = self.max_bytes >> 20;
+                    let msg = format!("image over {mib} MiB (--max-mib)");
+                    return Err(Failed::Answer(413, msg));
+                }
+                self.pending.fetch_add(1, Ordering::SeqCst);
+                let reply =
+                    http::read_body(stream, head, deadline).map(|body| queue(jobs, body, only));
+                self.pending.fetch_sub(1, Ordering::SeqCst);
+                reply
             }
-            _ => error(
+            ("/health" | "/segment", method) => Err(Failed::Answer(
+                405,
+                format!("{method} {path}: method not allowed"),
+            )),
+            _ => Err(Failed::Answer(
                 404,
                 format!("{path}: no such endpoint (POST /segment, GET /health)"),
-            ),
+            )),
         }
     }
 
     fn health(&self) -> Value {
-        let names: Vec<&str> = self
-            .model
-            .info
-            .classes
-            .iter()
-            .map(|c| c.name.as_str())
-            .collect();
-        json!({ "status": "ok", "model": self.name, "objects": names })
+        let names: Vec<&str> = self.info.classes.iter().map(|c| c.name.as_str()).collect();
+        let pending = self.pending.load(Ordering::SeqCst);
+        json!({ "status": "ok", "model": self.name, "objects": names, "pending": pending })
     }
 
     /// The class indices of the query's `objects` (else the service's own).
-    fn objects_of(&self, query: &str) -> Result<Option<Vec<usize>>, Reply> {
+    /// (An error: the 400 answer's message.)
+    fn objects_of(&self, query: &str) -> Result<Option<Vec<usize>>, String> {
         let mut chosen = self.only.clone();
         for pair in query.split('&').filter(|p| !p.is_empty()) {
             let (key, value) = pair.split_once('=').unwrap_or((pair, ""));
             if key != "objects" {
-                return Err(error(
-                    400,
-                    format!("unknown query parameter '{key}' (objects=NAME,...)"),
+                return Err(format!(
+                    "unknown query parameter '{key}' (objects=NAME,...)"
                 ));
             }
             let names: Vec<String> = percent_decode(value)
@@ -169,33 +287,13 @@ impl Service {
                 .filter(|n| !n.is_empty())
                 .map(String::from)
                 .collect();
-            chosen =
-                only(&self.model.info, &names).map_err(|e| error(400, format!("objects: {e}")))?;
+            chosen = only(&self.info, &names).map_err(|e| format!("objects: {e}"))?;
         }
         Ok(chosen)
     }
+}
 
-    fn read_body(&self, req: &mut tiny_http::Request) -> Result<Vec<u8>, Reply> {
-        let too_big = || {
-            error(
-                413,
-                format!("image over {} MiB (--max-mib)", self.max_bytes >> 20),
-            )
-        };
-        if req.body_length().is_some_and(|n| n > self.max_bytes) {
-            return Err(too_big());
-        }
-        let mut body = Vec::new();
-        req.as_reader()
-            .take(self.max_bytes as u64 + 1)
-            .read_to_end(&mut body)
-            .map_err(|e| error(400, format!("request body: {e}")))?;
-        if body.len() > self.max_bytes {
-            return Err(too_big());
-        }
-        Ok(body)
-    }
-
+impl Worker {
     fn segment(&self, body: &[u8], only: Option<Vec<usize>>) -> Result<Reply, Reply> {
         if body.is_empty() {
             return Err(error(
