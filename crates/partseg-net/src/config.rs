@@ -80,8 +80,18 @@ pub struct RoiConfig {
     /// came from stride 16, 4.5 cells across its thin ring.
     #[serde(default = "legacy_pool_canonical")]
     pub pool_canonical: f64,
-    /// RoIAlign output side for the mask head (the mask is twice this).
+    /// RoIAlign output side for the mask head.
     pub mask_pool: usize,
+    /// The mask head's 2× upsamplings (transposed convolutions): the mask
+    /// is `mask_pool · 2^mask_up` on a side ([`RoiConfig::mask_side`]).
+    /// At 28 a perfect mask on the true box reaches a mean IoU of 0.81 on
+    /// a valve's thin ring (11% of them under 0.75, AP75's bar), at 56
+    /// 0.92 (all above; `--example mask_ceiling`). Pooling 28 instead of
+    /// 14 gets there too but took 1.65× the time per training step; a
+    /// second upsampling adds a few percent. Models saved before the field
+    /// have one.
+    #[serde(default = "one")]
+    pub mask_up: usize,
     /// The mask head's frame is the part box grown on every side by this
     /// fraction of its √(wh) ([`crate::detector::mask_box`]): a mask
     /// cannot reach past its frame, and the shipped model's detected boxes
@@ -255,6 +265,11 @@ fn legacy_pool_canonical() -> f64 {
     8.0 * std::f64::consts::SQRT_2
 }
 
+/// [`RoiConfig::mask_up`] of the presets and of models saved before it.
+fn one() -> usize {
+    1
+}
+
 /// [`RoiConfig::mask_score_power`], of the presets and of models saved
 /// before the field alike (an inference setting that helps them as much).
 fn default_mask_score_power() -> f64 {
@@ -267,6 +282,11 @@ pub const ROI_BOX_WEIGHTS: [f64; 5] = [10.0, 10.0, 5.0, 5.0, 1.0];
 pub const RPN_BOX_WEIGHTS: [f64; 5] = [1.0, 1.0, 1.0, 1.0, 1.0];
 
 impl RoiConfig {
+    /// The side of the mask head's output grid.
+    pub fn mask_side(&self) -> usize {
+        self.mask_pool << self.mask_up
+    }
+
     /// The sibling-map threshold of network class `class`.
     pub fn sibling_thresh_of(&self, class: usize) -> f64 {
         self.class_sibling_thresh
@@ -308,6 +328,7 @@ impl NetConfig {
                 box_pool: 7,
                 pool_canonical: 56.0,
                 mask_pool: 14,
+                mask_up: one(),
                 mask_margin: 0.0,
                 mask_fine: false,
                 sampling: 2,
@@ -415,6 +436,11 @@ impl NetConfig {
         ] {
             ensure!(v >= 1, "{name} must be at least 1");
         }
+        ensure!(
+            (1..=3).contains(&r.mask_up),
+            "roi.mask_up must be 1, 2 or 3, not {}",
+            r.mask_up
+        );
         for (name, v) in [
             ("rpn.iou_high", self.rpn.iou_high),
             ("rpn.iou_low", self.rpn.iou_low),
@@ -491,6 +517,8 @@ mod tests {
             ("roi", "3", "roi=3"),
             ("roi.mask_pool", "-1", "roi.mask_pool=-1"),
             ("roi.mask_pool", "0", "at least 1"),
+            ("roi.mask_up", "0", "roi.mask_up must be 1, 2 or 3"),
+            ("roi.mask_up", "4", "roi.mask_up must be 1, 2 or 3"),
             ("roi.mask_thresh", "1.5", "[0, 1]"),
             ("norm_groups", "5", "multiple of norm_groups"),
             ("anchors.sizes", "[16, 32]", "one size per FPN level"),

@@ -438,7 +438,7 @@ pub fn train_loss(
         size: cfg.roi.mask_pool,
         sampling: cfg.roi.sampling,
     };
-    let side = 2 * cfg.roi.mask_pool;
+    let side = cfg.roi.mask_side();
     let (mut box_pooled, mut mask_pooled, mut targets, mut mask_targets) =
         (vec![], vec![], vec![], vec![]);
     let (mut ctx_pooled, mut fine_pooled) = (vec![], vec![]);
@@ -683,7 +683,7 @@ pub fn context_box(cfg: &NetConfig, b: &RBox) -> RBox {
 /// catalog's parts) are about the stage's 2-px stride.
 fn fine_op(cfg: &NetConfig) -> RoiAlignRotated {
     RoiAlignRotated {
-        size: 2 * cfg.roi.mask_pool,
+        size: cfg.roi.mask_side(),
         sampling: 1,
     }
 }
@@ -807,7 +807,7 @@ pub fn detect(
             )
         },
     );
-    let (side, cells) = (2 * cfg.roi.mask_pool, cfg.roi.corr_grid.pow(2));
+    let (side, cells) = (cfg.roi.mask_side(), cfg.roi.corr_grid.pow(2));
     kept.iter()
         .enumerate()
         .map(|(n, &i)| {
@@ -896,16 +896,20 @@ mod tests {
         let normal = |dims: [usize; 4]| {
             Tensor::random(dims, burn::tensor::Distribution::Normal(0.0, 1.0), &d)
         };
-        for mask_fine in [false, true] {
+        for (mask_fine, mask_up) in [(false, 1), (true, 1), (false, 2), (true, 2)] {
             let mut cfg = NetConfig::preset("tiny", 2, 3).unwrap();
             cfg.roi.mask_fine = mask_fine;
+            cfg.roi.mask_up = mask_up;
             let net = PartNet::new(&cfg, &d);
             let pooled = normal([5, cfg.fpn_channels, 14, 14]);
-            let fine = mask_fine.then(|| normal([5, cfg.backbone_channels[0], 28, 28]));
+            let side = cfg.roi.mask_side();
+            assert_eq!(side, 14 << mask_up);
+            let fine = mask_fine.then(|| normal([5, cfg.backbone_channels[0], side, side]));
             let classes = [0, 1, 1, 0, 1];
             let one = net
                 .mask_head
                 .forward(pooled.clone(), fine.clone(), &classes);
+            assert_eq!(one.dims(), [5, side, side]);
             let got = mask_probs(&net, pooled, fine, &classes);
             assert_eq!(got, floats(sigmoid(one)));
         }

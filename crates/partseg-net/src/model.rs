@@ -312,6 +312,8 @@ impl CorrHead {
 pub struct MaskHead {
     convs: Vec<ConvGn>,
     up: ConvTranspose2d,
+    /// The upsamplings after the first ([`crate::config::RoiConfig::mask_up`]).
+    more_ups: Vec<ConvTranspose2d>,
     fine: Option<Conv2d>,
     out: Conv2d,
 }
@@ -327,11 +329,15 @@ impl MaskHead {
                 l
             })
             .collect();
+        let up = |cin| {
+            ConvTranspose2dConfig::new([cin, d], [2, 2])
+                .with_stride([2, 2])
+                .init(device)
+        };
         MaskHead {
             convs,
-            up: ConvTranspose2dConfig::new([cin, d], [2, 2])
-                .with_stride([2, 2])
-                .init(device),
+            up: up(cin),
+            more_ups: (1..c.roi.mask_up).map(|_| up(d)).collect(),
             fine: c
                 .roi
                 .mask_fine
@@ -340,12 +346,12 @@ impl MaskHead {
         }
     }
 
-    /// `[R, F, P, P]` → `[R, 2P, 2P]` logits, RoI `r` read from the
+    /// `[R, F, P, P]` → `[R, S, S]` logits (S = P · 2^`mask_up`), RoI `r` read from the
     /// output channel of its class `classes[r]`. Per-class masks, as Mask
     /// R-CNN's: one class-agnostic map made valve rings (a ring with
     /// spokes) share their last layer with five bar-like classes, and the
     /// valves' masks came out as fragments. `fine`: the first backbone
-    /// stage pooled at `[R, C0, 2P, 2P]`, which a head with `mask_fine`
+    /// stage pooled at `[R, C0, S, S]`, which a head with `mask_fine`
     /// needs and one without ignores.
     pub fn forward(
         &self,
@@ -358,6 +364,9 @@ impl MaskHead {
             x = l.forward(x);
         }
         let mut x = relu(self.up.forward(x));
+        for up in &self.more_ups {
+            x = relu(up.forward(x));
+        }
         if let Some(join) = &self.fine {
             let fine = fine.expect("a mask_fine head gets the fine map");
             x = relu(join.forward(Tensor::cat(vec![x, fine], 1)));
