@@ -75,8 +75,8 @@ fn start(model: &str, more: &[&str]) -> (Server, String) {
     (server, addr)
 }
 
-/// A connection that announces a 100 kB image and sends 10 bytes of it
-/// (tiny_http reads bodies of up to 1 kB before handing the request on).
+/// A connection that announces a 100 kB image, sends 10 bytes of it and
+/// waits.
 fn stall(addr: &str) -> TcpStream {
     let mut s = TcpStream::connect(addr).unwrap();
     let head = format!("POST /segment HTTP/1.1\r\nHost: {addr}\r\nContent-Length: 100000\r\n\r\n");
