@@ -1,6 +1,6 @@
 //! Times the stages of a training step and of detection for a preset on a
 //! decoupled dataset: `cargo run --release -p partseg-net --example profile
-//! -- DATA [PRESET] [CROP]`.
+//! -- DATA [PRESET] [CROP] [KEY=VALUE...]` (settings as `train --set`'s).
 
 use partseg_core::bench::median_secs;
 use partseg_core::rbox::RBox;
@@ -21,6 +21,12 @@ fn main() -> anyhow::Result<()> {
     let mut cfg = NetConfig::preset(preset, set.classes.len(), set.max_parts())?;
     if let Some(c) = args.get(3) {
         cfg.train_size = c.parse()?;
+    }
+    for kv in args.iter().skip(4) {
+        let (key, value) = kv
+            .split_once('=')
+            .ok_or_else(|| anyhow::anyhow!("{kv}: not KEY=VALUE"))?;
+        cfg.set(key, value)?;
     }
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
     let batch: Vec<_> = (0..2)

@@ -86,10 +86,18 @@ pub struct RoiConfig {
     /// is `mask_pool · 2^mask_up` on a side ([`RoiConfig::mask_side`]).
     /// At 28 a perfect mask on the true box reaches a mean IoU of 0.81 on
     /// a valve's thin ring (11% of them under 0.75, AP75's bar), at 56
-    /// 0.92 (all above; `--example mask_ceiling`). Pooling 28 instead of
-    /// 14 gets there too but took 1.65× the time per training step; a
-    /// second upsampling adds a few percent. Models saved before the field
-    /// have one.
+    /// 0.92 (all above; `--example mask_ceiling`); the other objects' parts
+    /// reach 0.94–0.96 at 28 already. Pooling 28 instead of 14 gets there
+    /// too but took 1.65× the time per training step; a second upsampling
+    /// 1.1–1.2× in short runs. A 60-minute valve run with 2 (session 22,
+    /// the README's one-object commands) was ahead of the shipped model's
+    /// at every validation (AP50 / AP75 0.466 / 0.113 against 0.394 / 0.075
+    /// at 5000 steps, 0.542 / 0.169 against 0.498 / 0.112 at 8000) but made
+    /// only 9270 steps on a slower day against its 14931, and ended level
+    /// with it (validation 0.575 / 0.195 against 0.577 / 0.193; test, tuned,
+    /// 0.612 / 0.260 / 0.533 against 0.659 / 0.272 / 0.578), so the presets
+    /// keep 1 (`train --set roi.mask_up=2` to try it on more steps). Models
+    /// saved before the field have one.
     #[serde(default = "one")]
     pub mask_up: usize,
     /// The mask head's frame is the part box grown on every side by this

@@ -85,12 +85,14 @@ fn stall(addr: &str) -> TcpStream {
     s
 }
 
-/// Polls `/health` until `pending` requests are admitted (a minute at most).
+/// Polls `/health` until `pending` requests are admitted (a minute at
+/// most); a 503 while connections that were closed are still counted open
+/// is polled again.
 fn wait_pending(addr: &str, pending: u64) {
     for _ in 0..600 {
         let (status, health) = request(addr, "GET /health", b"");
-        assert_eq!(status, 200);
-        if health["pending"].as_u64() == Some(pending) {
+        assert!(status == 200 || status == 503, "{status} {health}");
+        if status == 200 && health["pending"].as_u64() == Some(pending) {
             return;
         }
         std::thread::sleep(std::time::Duration::from_millis(100));
