@@ -95,9 +95,13 @@ pub struct RoiConfig {
     /// at 5000 steps, 0.542 / 0.169 against 0.498 / 0.112 at 8000) but made
     /// only 9270 steps on a slower day against its 14931, and ended level
     /// with it (validation 0.575 / 0.195 against 0.577 / 0.193; test, tuned,
-    /// 0.612 / 0.260 / 0.533 against 0.659 / 0.272 / 0.578), so the presets
-    /// keep 1 (`train --set roi.mask_up=2` to try it on more steps). Models
-    /// saved before the field have one.
+    /// 0.612 / 0.260 / 0.533 against 0.659 / 0.272 / 0.578). Run in turn on
+    /// one VM (session 23), 60 minutes each made the same 11 380 steps, and
+    /// 2 beat 1 on the valve test set (0.629 / 0.268 / 0.576 against 0.621
+    /// / 0.231 / 0.559 at the shipped model's settings), still short of the
+    /// shipped model's faster hour; the presets keep 1, which the other
+    /// objects need no more than (`train --set roi.mask_up=2` for a valve).
+    /// Models saved before the field have one.
     #[serde(default = "one")]
     pub mask_up: usize,
     /// The mask head's frame is the part box grown on every side by this
