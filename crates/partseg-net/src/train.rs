@@ -10,7 +10,11 @@
 //! warm-up, ×0.1 at 80% of the run, decay 1e-4) beat 1e-3 in a 12-minute
 //! run on the L-connector (instance AP50 0.17 vs 0.13, part AP50 0.63 vs
 //! 0.55 at ~800 steps), so it is the default; the linear schedule that
-//! has since replaced the ×0.1 step is measured at [`Schedule`].
+//! has since replaced the ×0.1 step is measured at [`Schedule`]. Under
+//! it, 4e-3 was behind 2e-3 at every validation of a 24-minute valve run
+//! each (`--set roi.mask_up=2`, in turn; val AP50 0.134 / 0.235 / 0.378
+//! against 0.234 / 0.305 / 0.403 at 1000 / 2000 / 4000 steps) and ended
+//! level (0.403 / 0.107 at 4916 steps against 0.410 / 0.104 at 4304).
 
 use crate::checkpoint::{self, Model, ModelInfo};
 use crate::config::NetConfig;
