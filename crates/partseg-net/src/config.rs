@@ -99,8 +99,10 @@ pub struct RoiConfig {
     /// one VM (session 23), 60 minutes each made the same 11 380 steps, and
     /// 2 beat 1 on the valve test set (0.629 / 0.268 / 0.576 against 0.621
     /// / 0.231 / 0.559 at the shipped model's settings), still short of the
-    /// shipped model's faster hour; the presets keep 1, which the other
-    /// objects need no more than (`train --set roi.mask_up=2` for a valve).
+    /// shipped model's faster hour; a third run (session 24, 10638 steps
+    /// on a slow hour) 0.632 / 0.282 / 0.580 there. The presets keep 1,
+    /// which the other objects need no more than (`train --set
+    /// roi.mask_up=2` for a valve).
     /// Models saved before the field have one.
     #[serde(default = "one")]
     pub mask_up: usize,
