@@ -1,7 +1,8 @@
 //! `segment` latency per 640×480 image with 40 objects (the six catalog
 //! objects mixed), split into network / paste / aggregate, medians over
 //! scenes after a warm-up, with the backbone + RPN forward alone as the
-//! same-process baseline. Run: `cargo bench -p partseg-net --bench segment
+//! same-process baseline, and the network without the box head's extra
+//! passes (`roi.refine_passes` 0) for their cost. Run: `cargo bench -p partseg-net --bench segment
 //! [-- MODEL]` (default: the shipped `models/default`).
 
 use partseg_core::bench::{median_secs, print_table};
@@ -39,8 +40,11 @@ fn main() -> anyhow::Result<()> {
         Vec::new(),
     )?;
     let params = model.info.aggregate_params();
+    let mut unrefined = model.clone();
+    unrefined.info.config.roi.refine_passes = 0;
     let (mut net, mut paste, mut agg, mut total, mut base) =
         (vec![], vec![], vec![], vec![], vec![]);
+    let mut net0 = vec![];
     let (mut parts, mut instances) = (0, 0);
     for i in 0..SCENES {
         let img = generator.scene(i).image;
@@ -48,6 +52,8 @@ fn main() -> anyhow::Result<()> {
         partseg_net::infer::segment(&model, &img, &params, None);
         let s = partseg_net::infer::segment(&model, &img, &params, None);
         let t = s.timings;
+        let s0 = partseg_net::infer::segment(&unrefined, &img, &params, None);
+        net0.push(s0.timings.network);
         net.push(t.network);
         paste.push(t.paste);
         agg.push(t.aggregate);
@@ -84,6 +90,7 @@ fn main() -> anyhow::Result<()> {
         &[
             row("backbone+RPN (baseline)", vec![b]),
             row("network", net),
+            row("network, refine_passes 0", net0),
             row("paste", paste),
             row("aggregate", agg),
             row("total", total),

@@ -15,6 +15,12 @@
 //! its aggregation's groups): how many pairs of matched parts of one
 //! object it groups, and how many of its grouped pairs are of one object.
 //!
+//! Then how many ground-truth parts some detection covers, by shape (bars,
+//! short side under a fifth of the long, against the rest): the share
+//! whose best detected mask, and best detected box (rotated IoU with the
+//! part's box), reach IoU 0.5 and 0.75. A bar's box IoU falls fast with
+//! its angle ([`partseg_net::config::RoiConfig::refine_passes`]).
+//!
 //! Last, the instance AP of oracle grouping: each matched part joins the
 //! ground-truth object it matches, masks united and closed as `aggregate`
 //! does, score the mean — what perfect aggregation would make of these
@@ -25,6 +31,7 @@ use partseg_core::coco::{Annotation, DatasetDir, Part, ResultEntry, Segmentation
 use partseg_core::eval::evaluate;
 use partseg_core::fsio::load_gray;
 use partseg_core::mask::Mask;
+use partseg_core::rbox::{iou, RBox};
 use partseg_core::rle::{json_to_mask, mask_to_json};
 use partseg_net::checkpoint;
 use partseg_net::frame::paste;
@@ -61,6 +68,7 @@ fn main() -> anyhow::Result<()> {
     let mut vlen = Vec::new();
     let mut cut = Vec::new();
     let mut links = Links::default();
+    let mut cover = Cover::default();
     let params = model.info.aggregate_params();
     for info in &ds.coco.images {
         let parts: Vec<(Mask, &Part, &Annotation)> = ds
@@ -115,6 +123,16 @@ fn main() -> anyhow::Result<()> {
                 score: d.score,
                 file_name: None,
             });
+        }
+        for (g, p, _) in &parts {
+            let truth = RBox::from_array(p.rbox);
+            let mask = seg.parts.iter().map(|q| g.iou(&q.mask)).fold(0.0, f64::max);
+            let rbox = seg
+                .detections
+                .iter()
+                .map(|d| iou(&d.rbox, &truth))
+                .fold(0.0, f64::max);
+            cover.add(&truth, mask, rbox);
         }
         links.add(&owner, &bidirectional_groups(&seg.parts, &params));
         oracle.extend(grouped.into_values().map(|(m, s, c)| (info.id, m, s, c)));
@@ -171,7 +189,42 @@ fn main() -> anyhow::Result<()> {
         slots[0], slots[1], slots[2]
     );
     links.print();
+    cover.print();
     Ok(())
+}
+
+/// Each ground-truth part's best mask IoU and best box IoU with any
+/// detection, bars (`[0]`) apart from the rest (`[1]`).
+#[derive(Default)]
+struct Cover {
+    best: [Vec<(f64, f64)>; 2],
+}
+
+impl Cover {
+    fn add(&mut self, truth: &RBox, mask: f64, rbox: f64) {
+        let bar = truth.w.min(truth.h) < 0.2 * truth.w.max(truth.h);
+        self.best[!bar as usize].push((mask, rbox));
+    }
+
+    fn print(&self) {
+        for (name, best) in ["bars (short side < long / 5)", "other parts"]
+            .iter()
+            .zip(&self.best)
+        {
+            let share = |f: fn(&(f64, f64)) -> f64, t: f64| {
+                best.iter().filter(|b| f(b) >= t).count() as f64 / best.len().max(1) as f64
+            };
+            let (mask, rbox) = (|b: &(f64, f64)| b.0, |b: &(f64, f64)| b.1);
+            println!(
+                "{name}: {} covered by a detected mask at IoU 0.5 / 0.75: {:.3} / {:.3}, by a detected box: {:.3} / {:.3}",
+                best.len(),
+                share(mask, 0.5),
+                share(mask, 0.75),
+                share(rbox, 0.5),
+                share(rbox, 0.75)
+            );
+        }
+    }
 }
 
 /// Pairs of matched parts, by whether aggregation grouped them and whether

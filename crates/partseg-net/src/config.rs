@@ -261,6 +261,32 @@ pub struct RoiConfig {
     /// 0.230 / 0.550). `partseg tune` tries 0.3–0.8 on a validation set
     /// (and found the valve's 0.7 again).
     pub nms: f64,
+    /// Extra passes of the box head over the kept boxes at inference
+    /// (iterative box regression; training is unchanged): each pass moves
+    /// every box kept by the NMS by the head's deltas for its own pooled
+    /// features, then suppresses again those that now overlap (duplicates
+    /// converge). One regression step falls short of a thin part's box (it
+    /// is trained on proposals as far as IoU 0.5 off), and a bar's box IoU
+    /// drops fast with its angle: with the shipped wrench model only 47% of
+    /// the handles (short side under a fifth of the long) had a detected
+    /// box at IoU ≥ 0.5, against 66% of its other parts (`--example
+    /// part_ap`). Measured with the shipped models (session 25), AP50 /
+    /// AP75 at 0 → 1 → 2 passes on the one-object test sets: T-screw 0.846
+    /// / 0.685 → 0.870 / 0.707 → 0.860 / 0.695, wrench 0.586 / 0.236 →
+    /// 0.581 / 0.269 → 0.591 / 0.270, handle 0.790 / 0.565 → 0.784 / 0.585
+    /// → 0.785 / 0.591, L-connector 0.855 / 0.628 → 0.861 / 0.639 → 0.854 /
+    /// 0.647, tri-sleeve and valve within 0.01; the mean of the six 0.776 /
+    /// 0.521 → 0.781 / 0.536 → 0.779 / 0.538, on their validation scenes
+    /// 0.745 / 0.468 → 0.739 / 0.470 → 0.741 / 0.475; `models/default` on
+    /// 12 mixed scenes 0.708 / 0.407 → 0.707 / 0.416 → 0.708 / 0.410
+    /// (validation 0.671 / 0.337 → 0.674 / 0.341 → 0.671 / 0.355). A pass
+    /// costs a box head over the kept boxes: 1% of the network in the
+    /// `segment` bench. Refining every candidate before the NMS instead
+    /// scored about the same (T-screw 0.872 / 0.715, mixed 0.709 / 0.417)
+    /// at 19% more network time. The presets have 2; `partseg tune` tries
+    /// 0, 1 and 2. Models saved before the field have 0.
+    #[serde(default)]
+    pub refine_passes: usize,
     /// Part detections kept per image, best first. 200 cut off the parts
     /// of dense scenes (a wrench scene has ~250 visible parts); 500 with
     /// the proposal counts above (see [`RpnConfig::pre_nms_test`]).
@@ -361,6 +387,7 @@ impl NetConfig {
                 score_thresh: 0.2,
                 aggregate_eps: 30.0,
                 nms: 0.4,
+                refine_passes: 2,
                 max_detections: 500,
             },
             num_classes,
@@ -451,6 +478,11 @@ impl NetConfig {
             ensure!(v >= 1, "{name} must be at least 1");
         }
         ensure!(
+            r.refine_passes <= 2,
+            "roi.refine_passes must be 0, 1 or 2, not {}",
+            r.refine_passes
+        );
+        ensure!(
             (1..=3).contains(&r.mask_up),
             "roi.mask_up must be 1, 2 or 3, not {}",
             r.mask_up
@@ -533,6 +565,11 @@ mod tests {
             ("roi.mask_pool", "0", "at least 1"),
             ("roi.mask_up", "0", "roi.mask_up must be 1, 2 or 3"),
             ("roi.mask_up", "4", "roi.mask_up must be 1, 2 or 3"),
+            (
+                "roi.refine_passes",
+                "3",
+                "roi.refine_passes must be 0, 1 or 2",
+            ),
             ("roi.mask_thresh", "1.5", "[0, 1]"),
             ("norm_groups", "5", "multiple of norm_groups"),
             ("anchors.sizes", "[16, 32]", "one size per FPN level"),

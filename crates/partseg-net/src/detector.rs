@@ -766,20 +766,26 @@ pub fn detect(
         let Some((c, &s)) = best.filter(|b| *b.1 as f64 >= cfg.roi.score_thresh) else {
             continue;
         };
-        let d = deltas_at(&deltas, r);
-        let b = decode_deltas(prop, d, ROI_BOX_WEIGHTS);
-        if b.w >= 1.0 && b.h >= 1.0 && b.to_array().iter().all(|x| x.is_finite()) {
+        let b = decode_deltas(prop, deltas_at(&deltas, r), ROI_BOX_WEIGHTS);
+        if usable(&b) {
             cands.push((r, c, s as f64, b));
         }
     }
     let boxes: Vec<RBox> = cands.iter().map(|c| c.3).collect();
     let sc: Vec<f64> = cands.iter().map(|c| c.2).collect();
     // Best first (nms' order).
-    let kept = nms(&boxes, &sc, cfg.roi.nms, cfg.roi.max_detections);
+    let mut kept = nms(&boxes, &sc, cfg.roi.nms, cfg.roi.max_detections);
+    let mut boxes: Vec<RBox> = kept.iter().map(|&i| boxes[i]).collect();
+    for _ in 0..cfg.roi.refine_passes {
+        refine(net, &mut boxes, |b| pool(b, box_op));
+        let scores: Vec<f64> = kept.iter().map(|&i| sc[i]).collect();
+        let again = nms(&boxes, &scores, cfg.roi.nms, cfg.roi.max_detections);
+        kept = again.iter().map(|&j| kept[j]).collect();
+        boxes = again.iter().map(|&j| boxes[j]).collect();
+    }
     if kept.is_empty() {
         return Vec::new();
     }
-    let boxes: Vec<RBox> = kept.iter().map(|&i| cands[i].3).collect();
     let mask_op = RoiAlignRotated {
         size: cfg.roi.mask_pool,
         sampling: cfg.roi.sampling,
@@ -811,7 +817,8 @@ pub fn detect(
     kept.iter()
         .enumerate()
         .map(|(n, &i)| {
-            let (_, class, score, rbox) = cands[i];
+            let (_, class, score, _) = cands[i];
+            let rbox = boxes[n];
             let grid = &probs[n * side * side..(n + 1) * side * side];
             let quality = mask_quality(grid, cfg.roi.mask_thresh);
             let siblings = SiblingMap {
@@ -835,6 +842,28 @@ pub fn detect(
             }
         })
         .collect()
+}
+
+/// Whether a decoded box can be pooled and pasted: finite, and at least a
+/// pixel on each side.
+fn usable(b: &RBox) -> bool {
+    b.w >= 1.0 && b.h >= 1.0 && b.to_array().iter().all(|x| x.is_finite())
+}
+
+/// Moves each box by the box head's deltas for its own pooled features
+/// (`pool`), once ([`crate::config::RoiConfig::refine_passes`]); a box
+/// whose refinement is not [`usable`] stays where it was.
+fn refine(net: &PartNet, boxes: &mut [RBox], pool: impl Fn(&[RBox]) -> Tensor<4>) {
+    if boxes.is_empty() {
+        return;
+    }
+    let deltas = floats(net.box_head.forward(pool(boxes)).deltas);
+    for (n, b) in boxes.iter_mut().enumerate() {
+        let moved = decode_deltas(b, deltas_at(&deltas, n), ROI_BOX_WEIGHTS);
+        if usable(&moved) {
+            *b = moved;
+        }
+    }
 }
 
 /// A detection's score: its class probability times its mask quality to

@@ -1,13 +1,16 @@
 //! Choosing a model's inference settings on a validation set (`partseg
-//! tune`): the RoI NMS IoU ([`crate::config::RoiConfig::nms`]), ε
+//! tune`): the box head's extra passes
+//! ([`crate::config::RoiConfig::refine_passes`]), the RoI NMS IoU
+//! ([`crate::config::RoiConfig::nms`]), ε
 //! ([`crate::config::RoiConfig::aggregate_eps`]), each class's sibling-map
 //! threshold ([`crate::config::RoiConfig::class_sibling_thresh`]) and the
 //! mask-quality power of the scores
 //! ([`crate::config::RoiConfig::mask_score_power`]), one after the other.
 //!
-//! The NMS decides which boxes the mask and correlation heads see, so
-//! each NMS value runs the network once per image, scored at the model's
-//! other settings; the rest act after the network: every setting of the
+//! The passes and the NMS decide which boxes the mask and correlation
+//! heads see, so each value runs the network once per image, scored at
+//! the model's other settings (the NMS at the chosen passes); the rest act
+//! after the network: every setting of the
 //! ε × threshold grid only reads the kept sibling maps again
 //! ([`crate::siblings::SiblingMap`]), regroups and scores, and each power
 //! only rescores the kept detections. A threshold mostly changes the
@@ -33,6 +36,7 @@ const MAX_DETS: usize = 200;
 /// The settings tried.
 #[derive(Clone, Debug)]
 pub struct Grid {
+    pub refine: Vec<usize>,
     pub nms: Vec<f64>,
     pub eps: Vec<f64>,
     pub thresh: Vec<f64>,
@@ -42,6 +46,7 @@ pub struct Grid {
 impl Default for Grid {
     fn default() -> Self {
         Grid {
+            refine: vec![0, 1, 2],
             nms: vec![0.3, 0.4, 0.5, 0.6, 0.7, 0.8],
             eps: vec![15.0, 20.0, 25.0, 30.0, 40.0],
             thresh: vec![0.05, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7],
@@ -50,10 +55,11 @@ impl Default for Grid {
     }
 }
 
-/// Inference settings: the NMS IoU, ε, the sibling threshold of each
-/// network class and the mask-quality power.
+/// Inference settings: the box head's extra passes, the NMS IoU, ε, the
+/// sibling threshold of each network class and the mask-quality power.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Settings {
+    pub refine: usize,
     pub nms: f64,
     pub eps: f64,
     pub thresh: Vec<f64>,
@@ -65,6 +71,7 @@ impl Settings {
     pub fn of(model: &Model) -> Settings {
         let roi = &model.info.config.roi;
         Settings {
+            refine: roi.refine_passes,
             nms: roi.nms,
             eps: roi.aggregate_eps,
             thresh: (0..model.info.classes.len())
@@ -77,6 +84,7 @@ impl Settings {
     /// Writes these settings into `model`'s configuration.
     pub fn apply(&self, model: &mut Model) {
         let roi = &mut model.info.config.roi;
+        roi.refine_passes = self.refine;
         roi.nms = self.nms;
         roi.aggregate_eps = self.eps;
         roi.class_sibling_thresh = self.thresh.clone();
@@ -95,7 +103,9 @@ type Best = (Settings, Summary, Vec<Segmented>);
 pub struct Tuned {
     pub before: (Settings, Summary),
     pub after: (Settings, Summary),
-    /// Each NMS value at the model's other settings: (IoU, scores).
+    /// Each number of passes at the model's other settings.
+    pub refine: Vec<(usize, Summary)>,
+    /// Each NMS value at the chosen passes: (IoU, scores).
     pub nms: Vec<Tried>,
     /// Every grid point at the chosen NMS, all classes at one threshold:
     /// (ε, threshold, scores).
@@ -127,8 +137,8 @@ fn better(a: &Summary, b: &Summary) -> bool {
 }
 
 /// Runs `model` on `val`'s images (restricted to the classes `only`, as
-/// `segment --objects` does) once per NMS value of `grid` and searches the
-/// rest at the best; `progress` is told of each network pass and each
+/// `segment --objects` does) once per number of passes, then once per NMS
+/// value of `grid` at the best, and searches the rest at the best NMS; `progress` is told of each network pass and each
 /// scoring as they are done (done, total).
 pub fn tune(
     model: &Model,
@@ -138,18 +148,37 @@ pub fn tune(
     mut progress: impl FnMut(usize, usize),
 ) -> Result<Tuned> {
     let before = Settings::of(model);
+    let mut refine_values = grid.refine.clone();
+    if !refine_values.contains(&before.refine) {
+        refine_values.push(before.refine);
+    }
     let nms_values = with_own(&grid.nms, before.nms);
     let powers = with_own(&grid.power, before.power);
-    let passes = nms_values.len() * val.images.len();
-    let scorings = nms_values.len() + grid.eps.len() * grid.thresh.len() + 1 + powers.len();
-    let total = passes + scorings;
+    let runs = refine_values.len() + nms_values.len();
+    let scorings = runs + grid.eps.len() * grid.thresh.len() + 1 + powers.len();
+    let total = runs * val.images.len() + scorings;
     let mut done = 0;
     let mut tick = || {
         done += 1;
         progress(done, total);
     };
-    let (nms, (at_nms, at_nms_summary, mut segs)) =
-        by_nms(model, val, &before, &nms_values, only, &mut tick)?;
+    let tries: Vec<Settings> = refine_values
+        .iter()
+        .map(|&refine| Settings {
+            refine,
+            ..before.clone()
+        })
+        .collect();
+    let (by_refine, (at_refine, ..)) = by_network(model, val, &tries, &before, only, &mut tick)?;
+    let tries: Vec<Settings> = nms_values
+        .iter()
+        .map(|&nms| Settings {
+            nms,
+            ..at_refine.clone()
+        })
+        .collect();
+    let (by_nms, (at_nms, at_nms_summary, mut segs)) =
+        by_network(model, val, &tries, &at_refine, only, &mut tick)?;
     let (points, grouped) = by_grouping(
         model,
         val,
@@ -168,33 +197,32 @@ pub fn tune(
         before.power,
         &mut tick,
     )?;
-    let own = nms.iter().find(|p| p.0 == before.nms);
+    let own = by_refine.iter().find(|s| s.0 == before);
+    let own = own.expect("the model's passes are tried").1.clone();
     Ok(Tuned {
-        before: (before, own.expect("the model's NMS is tried").1.clone()),
+        before: (before, own),
         after,
-        nms,
+        refine: by_refine.into_iter().map(|(s, m)| (s.refine, m)).collect(),
+        nms: by_nms.into_iter().map(|(s, m)| (s.nms, m)).collect(),
         grid: points,
         power,
     })
 }
 
-/// The detections of `val` at the NMS IoU that scores best with the rest
-/// of `before`, that setting and its scores; and the scores of every IoU.
-fn by_nms(
+/// The scores of each of `tries` (settings that change what the network
+/// gives: a network pass over `val` each), and the best of them with its
+/// detections (a tie goes to `own`).
+fn by_network(
     model: &Model,
     val: &ValSet,
-    before: &Settings,
-    values: &[f64],
+    tries: &[Settings],
+    own: &Settings,
     only: Option<&[usize]>,
     tick: &mut impl FnMut(),
-) -> Result<(Vec<Tried>, Best)> {
+) -> Result<(Vec<(Settings, Summary)>, Best)> {
     let mut all = Vec::new();
     let mut best: Option<Best> = None;
-    for &iou in values {
-        let s = Settings {
-            nms: iou,
-            ..before.clone()
-        };
+    for s in tries {
         let mut variant = model.clone();
         s.apply(&mut variant);
         let params = variant.info.aggregate_params();
@@ -203,14 +231,14 @@ fn by_nms(
             segs.push(segment(&variant, img, &params, only));
             tick();
         }
-        let summary = score(model, val, &mut segs, &s)?;
+        let summary = score(model, val, &mut segs, s)?;
         tick();
-        all.push((iou, summary.clone()));
-        if wins(&summary, best.as_ref().map(|b| &b.1), iou == before.nms) {
-            best = Some((s, summary, segs));
+        all.push((s.clone(), summary.clone()));
+        if wins(&summary, best.as_ref().map(|b| &b.1), s == own) {
+            best = Some((s.clone(), summary, segs));
         }
     }
-    Ok((all, best.expect("at least one NMS value")))
+    Ok((all, best.expect("at least one setting tried")))
 }
 
 /// Every ε × threshold point of `grid` (all classes at one threshold) and
@@ -389,6 +417,7 @@ mod tests {
             (30.0, 0.3, summary(&[("screw", 0.3), ("wrench", 0.45)])),
         ];
         let before = Settings {
+            refine: 0,
             nms: 0.5,
             eps: 25.0,
             thresh: vec![0.2, 0.2, 0.25],
@@ -398,6 +427,7 @@ mod tests {
         assert_eq!(
             got,
             Settings {
+                refine: 0,
                 nms: 0.5,
                 eps: 20.0,
                 thresh: vec![0.1, 0.3, 0.25],

@@ -14,6 +14,7 @@ use burn::optim::GradientsParams;
 use burn::tensor::Device;
 use partseg_core::coco::{Annotation, Category, Dataset, ImageInfo, Segmentation};
 use partseg_core::mask::{Mask, Rect};
+use partseg_core::rbox::{iou, RBox};
 use partseg_core::rle::mask_to_json;
 use partseg_net::checkpoint::{self, ModelInfo};
 use partseg_net::config::NetConfig;
@@ -166,8 +167,36 @@ fn tiny_preset_overfits_one_scene_and_round_trips() {
         s.average.ap50, s.average.ap75, s.average.miou
     );
     assert!(s.average.ap50 >= 0.9, "AP50 {}", s.average.ap50);
+    assert_refining_keeps_the_boxes_on_their_parts(&tr, &sc);
 
     assert_loads_back_identical(&tr, &out, &sc);
+}
+
+/// The box head's extra passes (`roi.refine_passes`, inference only) move
+/// the boxes, and bring them at least as close to the true parts.
+fn assert_refining_keeps_the_boxes_on_their_parts(tr: &Trainer, sc: &Scene) {
+    let px: Vec<f32> = sc.image.as_raw().iter().map(|&v| normalise(v)).collect();
+    let net = tr.net.valid();
+    let boxes_at = |passes: usize| {
+        let mut cfg = tr.info.config.clone();
+        cfg.roi.refine_passes = passes;
+        let found = detect(&net, &cfg, &px, W as usize, H as usize, None);
+        found.iter().map(|d| d.rbox).collect::<Vec<_>>()
+    };
+    // Each true part's best rotated IoU with a detected box, on average.
+    let fit = |boxes: &[RBox]| {
+        let best = |g: &RBox| boxes.iter().map(|b| iou(b, g)).fold(0.0, f64::max);
+        sc.parts.iter().map(|p| best(&p.rbox)).sum::<f64>() / sc.parts.len() as f64
+    };
+    let (plain, refined) = (boxes_at(0), boxes_at(2));
+    eprintln!(
+        "mean best box IoU: {:.3} → {:.3} refined",
+        fit(&plain),
+        fit(&refined)
+    );
+    assert_ne!(plain, refined, "the passes move the boxes");
+    // 0.917 → 0.945 when written (300 steps).
+    assert!(fit(&refined) >= fit(&plain) && fit(&refined) > 0.8);
 }
 
 /// The model saved in `out` by `tr` loads back and detects exactly what

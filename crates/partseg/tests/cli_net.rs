@@ -423,7 +423,10 @@ fn tune_writes_settings_that_segment_reproduces() {
     let tune = ["tune", "--model", s(&model), "--data", s(&val)];
     let dry = ok(&[&tune[..], &["--dry-run", "--objects", "wrench"]].concat());
     assert!(
-        dry.contains("by RoI NMS IoU:") && dry.contains("ε   20") && dry.contains("chosen:"),
+        dry.contains("by box-head passes: 0: ")
+            && dry.contains("passes, by RoI NMS IoU:")
+            && dry.contains("ε   20")
+            && dry.contains("chosen:"),
         "{dry}"
     );
     assert_eq!(std::fs::read(&json).unwrap(), original);
@@ -444,7 +447,8 @@ fn tune_writes_settings_that_segment_reproduces() {
         // Better unrounded; the printed 3 decimals may tie.
         assert!(sum("chosen:") >= sum("model's:"), "{out}");
         assert_eq!(roi["class_sibling_thresh"].as_array().unwrap().len(), 6);
-        // "chosen: ... (NMS 0.4, ε 20, ..., power 4)": what model.json has.
+        // "chosen: ... (passes 2, NMS 0.4, ε 20, ..., power 4)": what
+        // model.json has.
         let line = out.lines().find(|l| l.starts_with("chosen:")).unwrap();
         let value = |key: &str| -> f64 {
             let rest = line.split(key).nth(1).unwrap();
@@ -455,7 +459,8 @@ fn tune_writes_settings_that_segment_reproduces() {
                 .parse()
                 .unwrap()
         };
-        assert_eq!(roi["nms"].as_f64(), Some(value("(NMS ")), "{out}");
+        assert_eq!(roi["refine_passes"].as_f64(), Some(value("(passes ")));
+        assert_eq!(roi["nms"].as_f64(), Some(value(" NMS ")), "{out}");
         assert_eq!(roi["mask_score_power"].as_f64(), Some(value("power ")));
     } else {
         assert_eq!(std::fs::read(&json).unwrap(), original);

@@ -1,5 +1,5 @@
-//! `partseg tune`: chooses a model's inference settings — the RoI NMS
-//! IoU, ε, each class's sibling-map threshold and the mask-quality power
+//! `partseg tune`: chooses a model's inference settings — the box head's
+//! extra passes, the RoI NMS IoU, ε, each class's sibling-map threshold and the mask-quality power
 //! of the scores — on a validation set, and writes them into its
 //! `model.json` when they score better there (see `partseg_net::tune`).
 
@@ -65,7 +65,17 @@ pub fn run(args: Args) -> Result<()> {
         cells.join("  ")
     };
     println!("AP50/AP75 (tune maximises their sum):");
-    println!("by RoI NMS IoU: {}", row(&tuned.nms));
+    let refine: Vec<Tried> = tuned
+        .refine
+        .iter()
+        .map(|(r, m)| (*r as f64, m.clone()))
+        .collect();
+    println!("by box-head passes: {}", row(&refine));
+    println!(
+        "at {} passes, by RoI NMS IoU: {}",
+        tuned.after.0.refine,
+        row(&tuned.nms)
+    );
     println!(
         "at NMS {}, at each sibling threshold (every class), by ε:",
         tuned.after.0.nms
@@ -111,10 +121,11 @@ fn line(s: &Settings, m: &Summary, names: &[&str]) -> String {
         .map(|(n, t)| format!("{n} {t}"))
         .collect();
     format!(
-        "AP50 {:.3} AP75 {:.3} mIoU {:.3}  (NMS {}, ε {}, sibling thresholds {}, power {})",
+        "AP50 {:.3} AP75 {:.3} mIoU {:.3}  (passes {}, NMS {}, ε {}, sibling thresholds {}, power {})",
         m.average.ap50,
         m.average.ap75,
         m.average.miou,
+        s.refine,
         s.nms,
         s.eps,
         t.join(", "),
