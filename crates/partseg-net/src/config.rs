@@ -283,8 +283,14 @@ pub struct RoiConfig {
     /// costs a box head over the kept boxes: 1% of the network in the
     /// `segment` bench. Refining every candidate before the NMS instead
     /// scored about the same (T-screw 0.872 / 0.715, mixed 0.709 / 0.417)
-    /// at 19% more network time. The presets have 2; `partseg tune` tries
-    /// 0, 1 and 2. Models saved before the field have 0.
+    /// at 19% more network time. On `demo` scenes (40 objects, seeds 1–8)
+    /// `models/default` had 0.867 / 0.573 / mIoU 0.732 at 0, 0.865 / 0.609
+    /// / 0.743 at 1 and 0.847 / 0.590 / 0.708 at 2 (without the second
+    /// NMS 0.858 / 0.602 / 0.739 and 0.851 / 0.591 / 0.734): a second pass
+    /// pulls the boxes of touching parts together, so the presets and
+    /// `models/default` have 1; `partseg tune` tries 0, 1 and 2 (the
+    /// T-screw, wrench and handle models took 2 on their validation
+    /// scenes). Models saved before the field have 0.
     #[serde(default)]
     pub refine_passes: usize,
     /// Part detections kept per image, best first. 200 cut off the parts
@@ -387,7 +393,7 @@ impl NetConfig {
                 score_thresh: 0.2,
                 aggregate_eps: 30.0,
                 nms: 0.4,
-                refine_passes: 2,
+                refine_passes: 1,
                 max_detections: 500,
             },
             num_classes,
