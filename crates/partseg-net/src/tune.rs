@@ -148,10 +148,7 @@ pub fn tune(
     mut progress: impl FnMut(usize, usize),
 ) -> Result<Tuned> {
     let before = Settings::of(model);
-    let mut refine_values = grid.refine.clone();
-    if !refine_values.contains(&before.refine) {
-        refine_values.push(before.refine);
-    }
+    let refine_values = with_own(&grid.refine, before.refine);
     let nms_values = with_own(&grid.nms, before.nms);
     let powers = with_own(&grid.power, before.power);
     let runs = refine_values.len() + nms_values.len();
@@ -301,7 +298,7 @@ fn by_power(
 }
 
 /// `values` with the model's `own` value added if they lack it.
-fn with_own(values: &[f64], own: f64) -> Vec<f64> {
+fn with_own<T: PartialEq + Copy>(values: &[T], own: T) -> Vec<T> {
     let mut v = values.to_vec();
     if !v.contains(&own) {
         v.push(own);
