@@ -2,8 +2,9 @@
 //! objects mixed), split into network / paste / aggregate, medians over
 //! scenes after a warm-up, with the backbone + RPN forward alone as the
 //! same-process baseline, and the network without the box head's extra
-//! passes (`roi.refine_passes` 0) for their cost. Run: `cargo bench -p partseg-net --bench segment
-//! [-- MODEL]` (default: the shipped `models/default`).
+//! passes (`roi.refine_passes` 0) for their cost. Run: `cargo bench -p
+//! partseg-net --bench segment [-- MODEL]` (default: the shipped
+//! `models/default`).
 
 use partseg_core::bench::{median_secs, print_table};
 use partseg_core::synth::catalog::PAPER_OBJECTS;

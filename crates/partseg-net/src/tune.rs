@@ -138,8 +138,9 @@ fn better(a: &Summary, b: &Summary) -> bool {
 
 /// Runs `model` on `val`'s images (restricted to the classes `only`, as
 /// `segment --objects` does) once per number of passes, then once per NMS
-/// value of `grid` at the best, and searches the rest at the best NMS; `progress` is told of each network pass and each
-/// scoring as they are done (done, total).
+/// value of `grid` at the best, and searches the rest at the best NMS;
+/// `progress` is told of each network pass and each scoring as they are
+/// done (done, total).
 pub fn tune(
     model: &Model,
     val: &ValSet,

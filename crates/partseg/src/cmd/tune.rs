@@ -1,6 +1,6 @@
 //! `partseg tune`: chooses a model's inference settings — the box head's
-//! extra passes, the RoI NMS IoU, ε, each class's sibling-map threshold and the mask-quality power
-//! of the scores — on a validation set, and writes them into its
+//! extra passes, the RoI NMS IoU, ε, each class's sibling-map threshold
+//! and the mask-quality power of the scores — on a validation set, and writes them into its
 //! `model.json` when they score better there (see `partseg_net::tune`).
 
 use anyhow::{bail, Context, Result};
@@ -8,7 +8,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use partseg_core::eval::Summary;
 use partseg_net::checkpoint;
 use partseg_net::train::load_val_set;
-use partseg_net::tune::{tune, Grid, Settings, Tried};
+use partseg_net::tune::{tune, Grid, Settings};
 use std::path::PathBuf;
 
 #[derive(clap::Args, Debug)]
@@ -57,20 +57,8 @@ pub fn run(args: Args) -> Result<()> {
         bar.set_position(done as u64);
     })?;
     bar.finish_and_clear();
-    let cell = |value: String, m: &Summary| {
-        format!("{value}: {:.3}/{:.3}", m.average.ap50, m.average.ap75)
-    };
-    let row = |points: &[Tried]| -> String {
-        let cells: Vec<String> = points.iter().map(|p| cell(p.0.to_string(), &p.1)).collect();
-        cells.join("  ")
-    };
     println!("AP50/AP75 (tune maximises their sum):");
-    let refine: Vec<Tried> = tuned
-        .refine
-        .iter()
-        .map(|(r, m)| (*r as f64, m.clone()))
-        .collect();
-    println!("by box-head passes: {}", row(&refine));
+    println!("by box-head passes: {}", row(&tuned.refine));
     println!(
         "at {} passes, by RoI NMS IoU: {}",
         tuned.after.0.refine,
@@ -111,6 +99,17 @@ pub fn run(args: Args) -> Result<()> {
     checkpoint::save_info(&args.model, &model.info)?;
     println!("wrote {}", args.model.join("model.json").display());
     Ok(())
+}
+
+/// A tried value and its AP50/AP75.
+fn cell(value: impl std::fmt::Display, m: &Summary) -> String {
+    format!("{value}: {:.3}/{:.3}", m.average.ap50, m.average.ap75)
+}
+
+/// Each tried value and its AP50/AP75, on one line.
+fn row<T: std::fmt::Display>(points: &[(T, Summary)]) -> String {
+    let cells: Vec<String> = points.iter().map(|(value, m)| cell(value, m)).collect();
+    cells.join("  ")
 }
 
 /// One line of settings and their scores.
