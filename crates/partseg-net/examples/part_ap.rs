@@ -26,7 +26,7 @@
 //! does, score the mean — what perfect aggregation would make of these
 //! parts, to compare with `partseg eval` on `segment`'s output.
 
-use partseg_core::aggregate::bidirectional_groups;
+use partseg_core::aggregate::{bidirectional_groups, PartPred};
 use partseg_core::coco::{Annotation, DatasetDir, Part, ResultEntry, Segmentation};
 use partseg_core::eval::evaluate;
 use partseg_core::fsio::load_gray;
@@ -71,14 +71,20 @@ fn main() -> anyhow::Result<()> {
     let mut cover = Cover::default();
     let params = model.info.aggregate_params();
     for info in &ds.coco.images {
-        let parts: Vec<(Mask, &Part, &Annotation)> = ds
+        let parts: Vec<(Mask, &Part, (&Annotation, usize))> = ds
             .coco
             .annotations
             .iter()
             .filter(|a| a.image_id == info.id)
-            .flat_map(|a| a.parts.iter().flatten().map(move |p| (p, a)))
-            .filter(|(p, _)| p.has_mask)
-            .map(|(p, a)| Ok((json_to_mask(&p.segmentation)?, p, a)))
+            .flat_map(|a| {
+                a.parts
+                    .iter()
+                    .flatten()
+                    .enumerate()
+                    .map(move |(k, p)| (k, p, a))
+            })
+            .filter(|(_, p, _)| p.has_mask)
+            .map(|(k, p, a)| Ok((json_to_mask(&p.segmentation)?, p, (a, k))))
             .collect::<anyhow::Result<_>>()?;
         let mut grouped: HashMap<u64, (Mask, Vec<f64>, u64)> = HashMap::new();
         let img = load_gray(&ds.image_path(info))?;
@@ -92,8 +98,8 @@ fn main() -> anyhow::Result<()> {
                 .iter()
                 .map(|(g, p, a)| (g.iou(m), (g, p), a))
                 .max_by(|a, b| a.0.total_cmp(&b.0));
-            if let Some((_, (g_mask, gt), obj)) = best.filter(|b| b.0 >= 0.5) {
-                owner[k] = Some(obj.id);
+            if let Some((_, (g_mask, gt), &(obj, part))) = best.filter(|b| b.0 >= 0.5) {
+                owner[k] = Some((obj.id, part));
                 let ones = vec![1.0; d.side * d.side];
                 let inside = paste(&ones, d.side, &d.mask_box, w, h, 0.5);
                 let kept = g_mask.intersection_area(&inside) as f64;
@@ -134,7 +140,12 @@ fn main() -> anyhow::Result<()> {
                 .fold(0.0, f64::max);
             cover.add(&truth, mask, rbox);
         }
-        links.add(&owner, &bidirectional_groups(&seg.parts, &params));
+        links.add(
+            &owner,
+            &seg.parts,
+            params.eps,
+            &bidirectional_groups(&seg.parts, &params),
+        );
         oracle.extend(grouped.into_values().map(|(m, s, c)| (info.id, m, s, c)));
     }
     let s = evaluate(&gt, &res, 300)?;
@@ -229,25 +240,64 @@ impl Cover {
 
 /// Pairs of matched parts, by whether aggregation grouped them and whether
 /// they belong to one ground-truth object: missed links split objects into
-/// fragments, wrong ones weld neighbours.
+/// fragments, wrong ones weld neighbours. Two detections of one part are
+/// duplicates, not a pair to group; a missed pair of two parts either had
+/// an offset off by more than ε (one way or the other) or lost to another
+/// link under the part cap.
 #[derive(Default)]
 struct Links {
-    /// [same object][same group]
+    /// [same object][same group], pairs of two different parts.
     pairs: [[usize; 2]; 2],
+    /// Detections of one ground-truth part: how many pairs, how many grouped.
+    duplicates: [usize; 2],
+    /// Missed pairs whose forward / back offset was off by more than ε, and
+    /// those with both within ε.
+    missed_by: [usize; 3],
 }
 
 impl Links {
-    fn add(&mut self, owner: &[Option<u64>], groups: &[Vec<usize>]) {
+    fn add(
+        &mut self,
+        owner: &[Option<(u64, usize)>],
+        parts: &[PartPred],
+        eps: f64,
+        groups: &[Vec<usize>],
+    ) {
         let mut group = vec![0; owner.len()];
         for (g, members) in groups.iter().enumerate() {
             for &k in members {
                 group[k] = g;
             }
         }
+        // min over i's v's of ‖φ_i + v − φ_j‖.
+        let off = |i: usize, j: usize| {
+            let (a, b) = (parts[i].centre(), parts[j].centre());
+            parts[i]
+                .v
+                .iter()
+                .map(|v| (a.0 + v.0 - b.0).hypot(a.1 + v.1 - b.1))
+                .fold(f64::INFINITY, f64::min)
+        };
         for i in 0..owner.len() {
             for j in i + 1..owner.len() {
-                if let (Some(a), Some(b)) = (owner[i], owner[j]) {
-                    self.pairs[(a == b) as usize][(group[i] == group[j]) as usize] += 1;
+                let (Some(a), Some(b)) = (owner[i], owner[j]) else {
+                    continue;
+                };
+                let together = group[i] == group[j];
+                if a == b {
+                    self.duplicates[together as usize] += 1;
+                    continue;
+                }
+                self.pairs[(a.0 == b.0) as usize][together as usize] += 1;
+                if a.0 == b.0 && !together {
+                    let why = if off(i, j) > eps {
+                        0
+                    } else if off(j, i) > eps {
+                        1
+                    } else {
+                        2
+                    };
+                    self.missed_by[why] += 1;
                 }
             }
         }
@@ -257,12 +307,19 @@ impl Links {
         let [[_, wrong], [missed, right]] = self.pairs;
         let pct = |a: usize, b: usize| 100.0 * a as f64 / (a + b).max(1) as f64;
         println!(
-            "grouping of matched parts: {:.0}% of the {} same-object pairs grouped, \
-             {:.0}% of the {} grouped pairs from one object",
+            "grouping of matched parts: {:.0}% of the {} pairs of two parts of one object grouped, \
+             {:.0}% of the {} grouped pairs from one object; {} pairs of duplicates, {:.0}% grouped",
             pct(right, missed),
             right + missed,
             pct(right, wrong),
-            right + wrong
+            right + wrong,
+            self.duplicates[0] + self.duplicates[1],
+            pct(self.duplicates[1], self.duplicates[0]),
+        );
+        let [fwd, back, cap] = self.missed_by;
+        println!(
+            "missed pairs: {fwd} with the first part's v off by more than ε, {back} with the second's, \
+             {cap} with both within ε (lost to other links under the part cap)"
         );
     }
 }

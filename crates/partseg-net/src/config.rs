@@ -119,7 +119,18 @@ pub struct RoiConfig {
     /// 0.568 (0.585 / 0.283 / 0.570) and the mean AP50 over the six
     /// one-object test sets 0.455 (0.472): the mask head's own errors
     /// dominate, so the presets keep 0 (`train --set roi.mask_margin=0.1`
-    /// to try it). Models saved before the field have none.
+    /// to try it). Set at inference only on a model trained without one,
+    /// the head, trained on proposals that miss their parts' edges, does
+    /// segment the part in the grown frame: `partseg tune` tries 0, 0.03
+    /// and 0.06 on the validation set. Session 26, AP50 / AP75, the
+    /// tri-sleeve model: validation 0.925 / 0.708, 0.925 / 0.719, 0.924 /
+    /// 0.717 at 0 / 0.03 / 0.06, test 0.918 / 0.739 at 0 and 0.918 / 0.750
+    /// at 0.03 (0.753 at 0.05, 0.751 at 0.1); the wrench's chose 0.03 too
+    /// (test 0.591 / 0.270 → 0.599 / 0.268); the T-screw, L-connector,
+    /// valve and handle models lose with a margin (valve validation 0.626
+    /// / 0.193 → 0.592 / 0.156 at 0.03: a grown frame thickens its thin
+    /// ring; T-screw test 0.860 / 0.695 → 0.850 / 0.686 at 0.05). Models
+    /// saved before the field have none.
     #[serde(default)]
     pub mask_margin: f64,
     /// The mask head also reads the stride-2 backbone stage, pooled on

@@ -1,15 +1,17 @@
 //! Choosing a model's inference settings on a validation set (`partseg
 //! tune`): the box head's extra passes
 //! ([`crate::config::RoiConfig::refine_passes`]), the RoI NMS IoU
-//! ([`crate::config::RoiConfig::nms`]), ε
+//! ([`crate::config::RoiConfig::nms`]), the mask frame's margin
+//! ([`crate::config::RoiConfig::mask_margin`]), ε
 //! ([`crate::config::RoiConfig::aggregate_eps`]), each class's sibling-map
 //! threshold ([`crate::config::RoiConfig::class_sibling_thresh`]) and the
 //! mask-quality power of the scores
 //! ([`crate::config::RoiConfig::mask_score_power`]), one after the other.
 //!
-//! The passes and the NMS decide which boxes the mask and correlation
-//! heads see, so each value runs the network once per image, scored at
-//! the model's other settings (the NMS at the chosen passes); the rest act
+//! The passes, the NMS and the margin decide which boxes the mask and
+//! correlation heads see, so each value runs the network once per image,
+//! scored at the model's other settings (the NMS at the chosen passes, the
+//! margin at the chosen NMS); the rest act
 //! after the network: every setting of the
 //! ε × threshold grid only reads the kept sibling maps again
 //! ([`crate::siblings::SiblingMap`]), regroups and scores, and each power
@@ -38,6 +40,7 @@ const MAX_DETS: usize = 200;
 pub struct Grid {
     pub refine: Vec<usize>,
     pub nms: Vec<f64>,
+    pub margin: Vec<f64>,
     pub eps: Vec<f64>,
     pub thresh: Vec<f64>,
     pub power: Vec<f64>,
@@ -48,6 +51,7 @@ impl Default for Grid {
         Grid {
             refine: vec![0, 1, 2],
             nms: vec![0.3, 0.4, 0.5, 0.6, 0.7, 0.8],
+            margin: vec![0.0, 0.03, 0.06],
             eps: vec![15.0, 20.0, 25.0, 30.0, 40.0],
             thresh: vec![0.05, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7],
             power: vec![0.0, 1.0, 2.0, 4.0],
@@ -55,12 +59,14 @@ impl Default for Grid {
     }
 }
 
-/// Inference settings: the box head's extra passes, the NMS IoU, ε, the
-/// sibling threshold of each network class and the mask-quality power.
+/// Inference settings: the box head's extra passes, the NMS IoU, the mask
+/// frame's margin, ε, the sibling threshold of each network class and the
+/// mask-quality power.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Settings {
     pub refine: usize,
     pub nms: f64,
+    pub margin: f64,
     pub eps: f64,
     pub thresh: Vec<f64>,
     pub power: f64,
@@ -73,6 +79,7 @@ impl Settings {
         Settings {
             refine: roi.refine_passes,
             nms: roi.nms,
+            margin: roi.mask_margin,
             eps: roi.aggregate_eps,
             thresh: (0..model.info.classes.len())
                 .map(|c| roi.sibling_thresh_of(c))
@@ -86,6 +93,7 @@ impl Settings {
         let roi = &mut model.info.config.roi;
         roi.refine_passes = self.refine;
         roi.nms = self.nms;
+        roi.mask_margin = self.margin;
         roi.aggregate_eps = self.eps;
         roi.class_sibling_thresh = self.thresh.clone();
         roi.mask_score_power = self.power;
@@ -107,7 +115,9 @@ pub struct Tuned {
     pub refine: Vec<(usize, Summary)>,
     /// Each NMS value at the chosen passes: (IoU, scores).
     pub nms: Vec<Tried>,
-    /// Every grid point at the chosen NMS, all classes at one threshold:
+    /// Each margin at the chosen passes and NMS: (margin, scores).
+    pub margin: Vec<Tried>,
+    /// Every grid point at the chosen margin, all classes at one threshold:
     /// (ε, threshold, scores).
     pub grid: Vec<Point>,
     /// Each power at the chosen NMS, ε and thresholds: (power, scores).
@@ -138,7 +148,8 @@ fn better(a: &Summary, b: &Summary) -> bool {
 
 /// Runs `model` on `val`'s images (restricted to the classes `only`, as
 /// `segment --objects` does) once per number of passes, then once per NMS
-/// value of `grid` at the best, and searches the rest at the best NMS;
+/// value of `grid` at the best, then once per margin at the best NMS, and
+/// searches the rest at the best margin;
 /// `progress` is told of each network pass and each scoring as they are
 /// done (done, total).
 pub fn tune(
@@ -151,8 +162,9 @@ pub fn tune(
     let before = Settings::of(model);
     let refine_values = with_own(&grid.refine, before.refine);
     let nms_values = with_own(&grid.nms, before.nms);
+    let margins = with_own(&grid.margin, before.margin);
     let powers = with_own(&grid.power, before.power);
-    let runs = refine_values.len() + nms_values.len();
+    let runs = refine_values.len() + nms_values.len() + margins.len();
     let scorings = runs + grid.eps.len() * grid.thresh.len() + 1 + powers.len();
     let total = runs * val.images.len() + scorings;
     let mut done = 0;
@@ -175,15 +187,23 @@ pub fn tune(
             ..at_refine.clone()
         })
         .collect();
-    let (by_nms, (at_nms, at_nms_summary, mut segs)) =
-        by_network(model, val, &tries, &at_refine, only, &mut tick)?;
+    let (by_nms, (at_nms, ..)) = by_network(model, val, &tries, &at_refine, only, &mut tick)?;
+    let tries: Vec<Settings> = margins
+        .iter()
+        .map(|&margin| Settings {
+            margin,
+            ..at_nms.clone()
+        })
+        .collect();
+    let (by_margin, (at_margin, at_margin_summary, mut segs)) =
+        by_network(model, val, &tries, &at_nms, only, &mut tick)?;
     let (points, grouped) = by_grouping(
         model,
         val,
         grid,
         &mut segs,
-        at_nms,
-        &at_nms_summary,
+        at_margin,
+        &at_margin_summary,
         &mut tick,
     )?;
     let (power, after) = by_power(
@@ -202,6 +222,7 @@ pub fn tune(
         after,
         refine: by_refine.into_iter().map(|(s, m)| (s.refine, m)).collect(),
         nms: by_nms.into_iter().map(|(s, m)| (s.nms, m)).collect(),
+        margin: by_margin.into_iter().map(|(s, m)| (s.margin, m)).collect(),
         grid: points,
         power,
     })
@@ -417,6 +438,7 @@ mod tests {
         let before = Settings {
             refine: 0,
             nms: 0.5,
+            margin: 0.0,
             eps: 25.0,
             thresh: vec![0.2, 0.2, 0.25],
             power: 1.0,
@@ -427,6 +449,7 @@ mod tests {
             Settings {
                 refine: 0,
                 nms: 0.5,
+                margin: 0.0,
                 eps: 20.0,
                 thresh: vec![0.1, 0.3, 0.25],
                 power: 1.0,

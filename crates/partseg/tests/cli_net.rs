@@ -425,6 +425,7 @@ fn tune_writes_settings_that_segment_reproduces() {
     assert!(
         dry.contains("by box-head passes: 0: ")
             && dry.contains("passes, by RoI NMS IoU:")
+            && dry.contains("by mask-frame margin: 0: ")
             && dry.contains("ε   20")
             && dry.contains("chosen:"),
         "{dry}"
@@ -447,7 +448,7 @@ fn tune_writes_settings_that_segment_reproduces() {
         // Better unrounded; the printed 3 decimals may tie.
         assert!(sum("chosen:") >= sum("model's:"), "{out}");
         assert_eq!(roi["class_sibling_thresh"].as_array().unwrap().len(), 6);
-        // "chosen: ... (passes 2, NMS 0.4, ε 20, ..., power 4)": what
+        // "chosen: ... (passes 2, NMS 0.4, margin 0, ε 20, ..., power 4)": what
         // model.json has.
         let line = out.lines().find(|l| l.starts_with("chosen:")).unwrap();
         let value = |key: &str| -> f64 {
@@ -461,6 +462,7 @@ fn tune_writes_settings_that_segment_reproduces() {
         };
         assert_eq!(roi["refine_passes"].as_f64(), Some(value("(passes ")));
         assert_eq!(roi["nms"].as_f64(), Some(value(" NMS ")), "{out}");
+        assert_eq!(roi["mask_margin"].as_f64(), Some(value(" margin ")));
         assert_eq!(roi["mask_score_power"].as_f64(), Some(value("power ")));
     } else {
         assert_eq!(std::fs::read(&json).unwrap(), original);

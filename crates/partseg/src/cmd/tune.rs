@@ -1,5 +1,5 @@
 //! `partseg tune`: chooses a model's inference settings — the box head's
-//! extra passes, the RoI NMS IoU, ε, each class's sibling-map threshold
+//! extra passes, the RoI NMS IoU, the mask frame's margin, ε, each class's sibling-map threshold
 //! and the mask-quality power of the scores — on a validation set, and writes them into its
 //! `model.json` when they score better there (see `partseg_net::tune`).
 
@@ -65,8 +65,13 @@ pub fn run(args: Args) -> Result<()> {
         row(&tuned.nms)
     );
     println!(
-        "at NMS {}, at each sibling threshold (every class), by ε:",
-        tuned.after.0.nms
+        "at NMS {}, by mask-frame margin: {}",
+        tuned.after.0.nms,
+        row(&tuned.margin)
+    );
+    println!(
+        "at margin {}, at each sibling threshold (every class), by ε:",
+        tuned.after.0.margin
     );
     for &eps in &grid.eps {
         let cells: Vec<String> = tuned
@@ -120,12 +125,13 @@ fn line(s: &Settings, m: &Summary, names: &[&str]) -> String {
         .map(|(n, t)| format!("{n} {t}"))
         .collect();
     format!(
-        "AP50 {:.3} AP75 {:.3} mIoU {:.3}  (passes {}, NMS {}, ε {}, sibling thresholds {}, power {})",
+        "AP50 {:.3} AP75 {:.3} mIoU {:.3}  (passes {}, NMS {}, margin {}, ε {}, sibling thresholds {}, power {})",
         m.average.ap50,
         m.average.ap75,
         m.average.miou,
         s.refine,
         s.nms,
+        s.margin,
         s.eps,
         t.join(", "),
         s.power

@@ -1,0 +1,82 @@
+//! Where instance masks go wrong: for each ground-truth instance (crowd
+//! regions aside) of a `partseg segment` result, its best-IoU detection,
+//! bucketed by IoU; for the near misses (0.5 ≤ IoU < 0.75), where the wrong pixels
+//! lie — within 2 px of the true boundary, on another object, or on the
+//! background. `cargo run --release -p partseg-net --example errors -- DATA
+//! RESULTS.json`.
+
+use partseg_core::coco::{load_results, DatasetDir, Segmentation};
+use partseg_core::mask::Mask;
+use partseg_core::rle::json_to_mask;
+
+fn main() -> anyhow::Result<()> {
+    let args: Vec<String> = std::env::args().collect();
+    let ds = DatasetDir::load(&args[1])?;
+    let res = load_results(std::path::Path::new(&args[2]))?;
+    let mut buckets = [0usize; 4];
+    // [missing near boundary, missing far, extra near boundary, extra on
+    // another object, extra on background], pixels of the near misses.
+    let mut px = [0u64; 5];
+    let mut gt_px = 0u64;
+    for info in &ds.coco.images {
+        let gts: Vec<Mask> = ds
+            .coco
+            .annotations
+            .iter()
+            .filter(|a| a.image_id == info.id && a.iscrowd == 0)
+            .filter_map(|a| match &a.segmentation {
+                Segmentation::Rle(r) => json_to_mask(r).ok(),
+                _ => None,
+            })
+            .collect();
+        let dets: Vec<Mask> = res
+            .iter()
+            .filter(|r| match &r.file_name {
+                Some(f) => *f == info.file_name,
+                None => r.image_id == info.id,
+            })
+            .filter_map(|r| json_to_mask(&r.segmentation).ok())
+            .collect();
+        let all = gts
+            .iter()
+            .fold(Mask::empty(info.width, info.height), |a, g| a.or(g));
+        for g in &gts {
+            let best = dets
+                .iter()
+                .map(|d| (g.iou(d), d))
+                .max_by(|a, b| a.0.total_cmp(&b.0));
+            let iou = best.map_or(0.0, |b| b.0);
+            buckets[(iou >= 0.25) as usize + (iou >= 0.5) as usize + (iou >= 0.75) as usize] += 1;
+            let Some((_, d)) = best.filter(|_| (0.5..0.75).contains(&iou)) else {
+                continue;
+            };
+            let band = g.dilate(2).and_not(&g.erode(2));
+            let missing = g.and_not(d);
+            let extra = d.and_not(g);
+            let others = all.and_not(g);
+            px[0] += missing.intersection_area(&band);
+            px[1] += missing.area() - missing.intersection_area(&band);
+            let extra_far = extra.and_not(&band);
+            px[2] += extra.intersection_area(&band);
+            px[3] += extra_far.intersection_area(&others);
+            px[4] += extra_far.area() - extra_far.intersection_area(&others);
+            gt_px += g.area();
+        }
+    }
+    let n: usize = buckets.iter().sum();
+    println!(
+        "best IoU of {n} instances: <0.25 {} / 0.25-0.5 {} / 0.5-0.75 {} / ≥0.75 {}",
+        buckets[0], buckets[1], buckets[2], buckets[3]
+    );
+    let f = |x: u64| x as f64 / gt_px.max(1) as f64;
+    println!(
+        "near misses, wrong pixels per true pixel: missing {:.3} near the boundary, {:.3} far; \
+         extra {:.3} near the boundary, {:.3} on another object, {:.3} on the background",
+        f(px[0]),
+        f(px[1]),
+        f(px[2]),
+        f(px[3]),
+        f(px[4])
+    );
+    Ok(())
+}
