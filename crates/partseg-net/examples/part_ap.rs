@@ -12,8 +12,11 @@
 //! reach past its frame, [`partseg_net::detector::mask_box`]).
 //!
 //! The parts are those of `partseg segment` (the same pasted masks, and
-//! its aggregation's groups): how many pairs of matched parts of one
-//! object it groups, and how many of its grouped pairs are of one object.
+//! its aggregation's groups): how many pairs of two matched parts of one
+//! object it groups (duplicates, two detections of one part, counted
+//! apart), why it missed the others (an offset more than ε off, or a link
+//! lost under the part cap), and how many of its grouped pairs are of one
+//! object.
 //!
 //! Then how many ground-truth parts some detection covers, by shape (bars,
 //! short side under a fifth of the long, against the rest): the share

@@ -28,7 +28,13 @@ pub struct NetConfig {
     /// The most parts an object has (N_max): a part gets at most
     /// N_max − 1 v's (at least one).
     pub max_parts: usize,
-    /// Side of the square training crops.
+    /// Side of the square training crops. Smaller crops make cheaper
+    /// steps with as many sampled anchors and RoIs: the wrench model
+    /// trained at 192 (session 26, 13332 steps in 60 minutes, 0.27 s a
+    /// step) beat the one trained at 256 (10604 steps on another day)
+    /// on its test set, 0.616 / 0.285 / 0.598 against 0.599 / 0.268 /
+    /// 0.592 (both tuned), and ships; one run, within what two runs of
+    /// one recipe have differed by, so the presets keep 256.
     pub train_size: usize,
 }
 
