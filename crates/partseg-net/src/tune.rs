@@ -172,29 +172,11 @@ pub fn tune(
         done += 1;
         progress(done, total);
     };
-    let tries: Vec<Settings> = refine_values
-        .iter()
-        .map(|&refine| Settings {
-            refine,
-            ..before.clone()
-        })
-        .collect();
+    let tries = each(&refine_values, &before, |s, v| s.refine = v);
     let (by_refine, (at_refine, ..)) = by_network(model, val, &tries, &before, only, &mut tick)?;
-    let tries: Vec<Settings> = nms_values
-        .iter()
-        .map(|&nms| Settings {
-            nms,
-            ..at_refine.clone()
-        })
-        .collect();
+    let tries = each(&nms_values, &at_refine, |s, v| s.nms = v);
     let (by_nms, (at_nms, ..)) = by_network(model, val, &tries, &at_refine, only, &mut tick)?;
-    let tries: Vec<Settings> = margins
-        .iter()
-        .map(|&margin| Settings {
-            margin,
-            ..at_nms.clone()
-        })
-        .collect();
+    let tries = each(&margins, &at_nms, |s, v| s.margin = v);
     let (by_margin, (at_margin, at_margin_summary, mut segs)) =
         by_network(model, val, &tries, &at_nms, only, &mut tick)?;
     let (points, grouped) = by_grouping(
@@ -317,6 +299,18 @@ fn by_power(
         }
     }
     Ok((all, best.expect("at least one power")))
+}
+
+/// `base` with one setting (`set`) at each of `values`.
+fn each<T: Copy>(values: &[T], base: &Settings, set: impl Fn(&mut Settings, T)) -> Vec<Settings> {
+    values
+        .iter()
+        .map(|&v| {
+            let mut s = base.clone();
+            set(&mut s, v);
+            s
+        })
+        .collect()
 }
 
 /// `values` with the model's `own` value added if they lack it.
