@@ -5,14 +5,26 @@
 //! background. `cargo run --release -p partseg-net --example errors -- DATA
 //! RESULTS.json`.
 
-use partseg_core::coco::{load_results, DatasetDir, Segmentation};
+use partseg_core::coco::{load_results, DatasetDir, ResultResolver, Segmentation};
 use partseg_core::mask::Mask;
 use partseg_core::rle::json_to_mask;
+use std::collections::HashMap;
 
 fn main() -> anyhow::Result<()> {
     let args: Vec<String> = std::env::args().collect();
     let ds = DatasetDir::load(&args[1])?;
     let res = load_results(std::path::Path::new(&args[2]))?;
+    // Each image's detected masks, found as `eval` finds them.
+    let resolver = ResultResolver::new(&ds.coco);
+    let mut dets: HashMap<u64, Vec<Mask>> = HashMap::new();
+    for (i, r) in res.iter().enumerate() {
+        let img = resolver
+            .image(r)
+            .map_err(|e| anyhow::anyhow!("{}: result {i}: {e}", args[2]))?;
+        dets.entry(img.id)
+            .or_default()
+            .push(json_to_mask(&r.segmentation)?);
+    }
     let mut buckets = [0usize; 4];
     // [missing near boundary, missing far, extra near boundary, extra on
     // another object, extra on background], pixels of the near misses.
@@ -29,14 +41,7 @@ fn main() -> anyhow::Result<()> {
                 _ => None,
             })
             .collect();
-        let dets: Vec<Mask> = res
-            .iter()
-            .filter(|r| match &r.file_name {
-                Some(f) => *f == info.file_name,
-                None => r.image_id == info.id,
-            })
-            .filter_map(|r| json_to_mask(&r.segmentation).ok())
-            .collect();
+        let dets = dets.get(&info.id).map_or(&[][..], |d| &d[..]);
         let all = gts
             .iter()
             .fold(Mask::empty(info.width, info.height), |a, g| a.or(g));
@@ -54,12 +59,14 @@ fn main() -> anyhow::Result<()> {
             let missing = g.and_not(d);
             let extra = d.and_not(g);
             let others = all.and_not(g);
-            px[0] += missing.intersection_area(&band);
-            px[1] += missing.area() - missing.intersection_area(&band);
+            let missing_near = missing.intersection_area(&band);
+            px[0] += missing_near;
+            px[1] += missing.area() - missing_near;
             let extra_far = extra.and_not(&band);
+            let extra_on_others = extra_far.intersection_area(&others);
             px[2] += extra.intersection_area(&band);
-            px[3] += extra_far.intersection_area(&others);
-            px[4] += extra_far.area() - extra_far.intersection_area(&others);
+            px[3] += extra_on_others;
+            px[4] += extra_far.area() - extra_on_others;
             gt_px += g.area();
         }
     }
