@@ -1,8 +1,9 @@
 //! `segment` latency per 640×480 image with 40 objects (the six catalog
 //! objects mixed), split into network / paste / aggregate, medians over
 //! scenes after a warm-up, with the backbone + RPN forward alone as the
-//! same-process baseline, and the network without the box head's extra
-//! passes (`roi.refine_passes` 0) for their cost. Run: `cargo bench -p
+//! same-process baseline, the network without the box head's extra
+//! passes (`roi.refine_passes` 0) for their cost, and with the test-time
+//! flip (`roi.flip_test`) the other way from the model's. Run: `cargo bench -p
 //! partseg-net --bench segment [-- MODEL]` (default: the shipped
 //! `models/default`).
 
@@ -43,9 +44,12 @@ fn main() -> anyhow::Result<()> {
     let params = model.info.aggregate_params();
     let mut unrefined = model.clone();
     unrefined.info.config.roi.refine_passes = 0;
+    let mut flipped = model.clone();
+    let flip = !model.info.config.roi.flip_test;
+    flipped.info.config.roi.flip_test = flip;
     let (mut net, mut paste, mut agg, mut total, mut base) =
         (vec![], vec![], vec![], vec![], vec![]);
-    let mut net0 = vec![];
+    let (mut net0, mut net_flip) = (vec![], vec![]);
     let (mut parts, mut instances) = (0, 0);
     for i in 0..SCENES {
         let img = generator.scene(i).image;
@@ -55,6 +59,8 @@ fn main() -> anyhow::Result<()> {
         let t = s.timings;
         let s0 = partseg_net::infer::segment(&unrefined, &img, &params, None);
         net0.push(s0.timings.network);
+        let sf = partseg_net::infer::segment(&flipped, &img, &params, None);
+        net_flip.push(sf.timings.network);
         net.push(t.network);
         paste.push(t.paste);
         agg.push(t.aggregate);
@@ -92,6 +98,7 @@ fn main() -> anyhow::Result<()> {
             row("backbone+RPN (baseline)", vec![b]),
             row("network", net),
             row("network, refine_passes 0", net0),
+            row(&format!("network, flip_test {flip}"), net_flip),
             row("paste", paste),
             row("aggregate", agg),
             row("total", total),

@@ -139,6 +139,27 @@ pub struct RoiConfig {
     /// saved before the field have none.
     #[serde(default)]
     pub mask_margin: f64,
+    /// Test-time flip: the RoI heads also run on the image's mirror, each
+    /// RoI's class probabilities, box deltas, mask, u and sibling map the
+    /// mean of the two views' ([`crate::mirror`]); the proposals are the
+    /// image's. An inference setting, `partseg tune`'s first; `segment
+    /// --no-flip` turns it off for speed: it costs a second backbone pass
+    /// and doubles the heads (network 168 → 289 ms, `cargo bench -p
+    /// partseg-net --bench segment`, session 27). Measured then with the
+    /// shipped models at their settings on 20 fresh scenes of each object
+    /// (`synth --scenes 20 --per-scene 40-80 --seed 1019`), mean AP50 /
+    /// AP75 / mIoU of the six 0.760 / 0.488 / 0.694 without, 0.770 / 0.497
+    /// / 0.701 with it (T-screw 0.836 / 0.643 → 0.852 / 0.677, L-connector
+    /// 0.818 / 0.602 → 0.834 / 0.613; valve and tri-sleeve AP75 within
+    /// 0.01 either way); `models/default` on 20 mixed scenes 0.659 / 0.354
+    /// / 0.617 → 0.684 / 0.382 / 0.629. Averaging only the parts kept
+    /// after the first box-head pass cost 1.59× instead of 1.72× and
+    /// scored the same on one object but less on mixed bins (0.676 / 0.374
+    /// / 0.623: the class probabilities of the proposals gain most); one
+    /// batch of two images through the backbone was slower than two
+    /// passes. Models saved before the field have it off.
+    #[serde(default)]
+    pub flip_test: bool,
     /// The mask head also reads the stride-2 backbone stage, pooled on
     /// the mask frame at the mask's own resolution and joined to the
     /// upsampled head features by a 1×1 layer ([`crate::model::MaskHead`]):
@@ -393,6 +414,7 @@ impl NetConfig {
                 mask_pool: 14,
                 mask_up: one(),
                 mask_margin: 0.0,
+                flip_test: false,
                 mask_fine: false,
                 sampling: 2,
                 fc_dim: 256,

@@ -20,6 +20,7 @@ use crate::config::{NetConfig, ROI_BOX_WEIGHTS, RPN_BOX_WEIGHTS};
 use crate::frame;
 use crate::losses::{bce_with_logits, cross_entropy, smooth_l1};
 use crate::matcher::{match_boxes, sample, Label};
+use crate::mirror;
 use crate::model::{PartNet, FINE_STRIDE};
 use crate::proposals::{deltas_at, proposals_of};
 use crate::roi_align::{CpuMap, RoiAlignRotated};
@@ -29,6 +30,7 @@ use burn::tensor::{Device, Int, Tensor, TensorData};
 use partseg_core::mask::Mask;
 use partseg_core::rbox::{decode_deltas, encode_deltas, nms, RBox};
 use rand::Rng;
+use std::borrow::Cow;
 
 /// A ground-truth part of a training image (image pixels, image axes).
 #[derive(Clone, Debug)]
@@ -722,37 +724,33 @@ pub fn detect(
     only: Option<&[usize]>,
 ) -> Vec<PartDetection> {
     let device = net.box_head_device();
-    // Pad to a multiple of 16 at the bottom/right: coordinates are unchanged.
-    let (pw, ph) = (width.div_ceil(16) * 16, height.div_ceil(16) * 16);
-    let mut padded = vec![normalise(0); pw * ph];
-    for y in 0..height {
-        padded[y * pw..y * pw + width].copy_from_slice(&pixels[y * width..(y + 1) * width]);
-    }
     let (feats, fine) = net
         .backbone
-        .forward_fine(tensor(padded, [1, 1, ph, pw], &device));
+        .forward_fine(padded(pixels, width, height, &device));
     // Proposals and the CPU copies of the feature maps side by side.
-    let (props, (maps, fine)) = rayon::join(
+    let (props, image) = rayon::join(
         || RpnLazy::new(net, &feats).proposals(cfg),
-        || {
-            let maps: Vec<CpuMap> = feats.iter().map(CpuMap::new).collect();
-            (maps, cfg.roi.mask_fine.then(|| CpuMap::new(&fine)))
-        },
+        || Maps::new(cfg, &feats, &fine),
     );
     if props.is_empty() {
         return Vec::new();
     }
-    let strides = cfg.strides();
-    let box_op = RoiAlignRotated {
-        size: cfg.roi.box_pool,
-        sampling: cfg.roi.sampling,
+    let mirror = cfg.roi.flip_test.then(|| {
+        let flipped = mirror::mirrored_pixels(pixels, width);
+        let (feats, fine) = net
+            .backbone
+            .forward_fine(padded(&flipped, width, height, &device));
+        Maps::new(cfg, &feats, &fine)
+    });
+    let views = Views {
+        cfg,
+        device,
+        image: &image,
+        mirror: mirror.as_ref(),
+        width: width as f64,
     };
-    let pool =
-        |boxes: &[RBox], op| pool_cpu(&maps, &strides, cfg.roi.pool_canonical, boxes, op, &device);
-    let out = net.box_head.forward(pool(&props, box_op));
+    let (scores, deltas) = box_outputs(net, &views, &props);
     let nc = cfg.num_classes;
-    let scores = floats(softmax(out.class_logits, 1));
-    let deltas = floats(out.deltas);
     // Best foreground class per RoI, thresholded, refined, then one NMS
     // over all classes (see [`crate::config::RoiConfig::nms`]).
     let mut cands: Vec<(usize, usize, f64, RBox)> = Vec::new();
@@ -777,7 +775,7 @@ pub fn detect(
     let mut kept = nms(&boxes, &sc, cfg.roi.nms, cfg.roi.max_detections);
     let mut boxes: Vec<RBox> = kept.iter().map(|&i| boxes[i]).collect();
     for _ in 0..cfg.roi.refine_passes {
-        refine(net, &mut boxes, |b| pool(b, box_op));
+        refine(&mut boxes, |b| box_outputs(net, &views, b).1);
         let scores: Vec<f64> = kept.iter().map(|&i| sc[i]).collect();
         let again = nms(&boxes, &scores, cfg.roi.nms, cfg.roi.max_detections);
         kept = again.iter().map(|&j| kept[j]).collect();
@@ -786,32 +784,13 @@ pub fn detect(
     if kept.is_empty() {
         return Vec::new();
     }
-    let mask_op = RoiAlignRotated {
-        size: cfg.roi.mask_pool,
-        sampling: cfg.roi.sampling,
-    };
     let classes: Vec<usize> = kept.iter().map(|&i| cands[i].1).collect();
     let ctx: Vec<RBox> = boxes.iter().map(|b| context_box(cfg, b)).collect();
     let mboxes: Vec<RBox> = boxes.iter().map(|b| mask_box(cfg, b)).collect();
     // The mask and correlation heads side by side (see `mask_probs`).
-    let (probs, (u, sib_p, sib_off)) = rayon::join(
-        || {
-            let fine = fine.map(|m| {
-                let op = fine_op(cfg);
-                pool_cpu(&[m], &[FINE_STRIDE], 1.0, &mboxes, op, &device)
-            });
-            mask_probs(net, pool(&mboxes, mask_op), fine, &classes)
-        },
-        || {
-            let corr = net
-                .corr_head
-                .forward(pool(&boxes, box_op), pool(&ctx, box_op));
-            (
-                floats(corr.u),
-                floats(sigmoid(corr.sibling_logits)),
-                floats(corr.sibling_offsets),
-            )
-        },
+    let (probs, corr) = rayon::join(
+        || mask_outputs(net, &views, &mboxes, &classes),
+        || corr_outputs(net, &views, &boxes, &ctx),
     );
     let (side, cells) = (cfg.roi.mask_side(), cfg.roi.corr_grid.pow(2));
     kept.iter()
@@ -824,9 +803,10 @@ pub fn detect(
             let siblings = SiblingMap {
                 ctx: ctx[n],
                 grid: cfg.roi.corr_grid,
-                probs: sib_p[n * cells..(n + 1) * cells].to_vec(),
-                offsets: sib_off[2 * n * cells..2 * (n + 1) * cells].to_vec(),
+                probs: corr.sib_p[n * cells..(n + 1) * cells].to_vec(),
+                offsets: corr.sib_off[2 * n * cells..2 * (n + 1) * cells].to_vec(),
             };
+            let u = [corr.u[n * 2] as f64, corr.u[n * 2 + 1] as f64];
             PartDetection {
                 class,
                 score: part_score(score, quality, cfg.roi.mask_score_power),
@@ -836,12 +816,188 @@ pub fn detect(
                 mask_box: mboxes[n],
                 probs: grid.to_vec(),
                 side,
-                u: frame::from_frame(&rbox, [u[n * 2] as f64, u[n * 2 + 1] as f64]),
+                u: frame::from_frame(&rbox, u),
                 v: siblings.decode(cfg.roi.sibling_thresh_of(class), cfg.max_vs()),
                 siblings,
             }
         })
         .collect()
+}
+
+/// CPU copies of one image's FPN maps (and the fine stage's, for a
+/// `mask_fine` head).
+struct Maps {
+    fpn: Vec<CpuMap>,
+    fine: Option<CpuMap>,
+}
+
+impl Maps {
+    fn new(cfg: &NetConfig, feats: &[Tensor<4>], fine: &Tensor<4>) -> Maps {
+        Maps {
+            fpn: feats.iter().map(CpuMap::new).collect(),
+            fine: cfg.roi.mask_fine.then(|| CpuMap::new(fine)),
+        }
+    }
+}
+
+/// What the RoI heads pool from: the image's maps and, for the test-time
+/// flip ([`crate::config::RoiConfig::flip_test`]), its mirror's.
+struct Views<'a> {
+    cfg: &'a NetConfig,
+    device: Device,
+    image: &'a Maps,
+    mirror: Option<&'a Maps>,
+    width: f64,
+}
+
+impl Views<'_> {
+    /// RoIAlign of `boxes` from the image, or (`mirrored`) of their
+    /// mirror images from the mirror's maps.
+    fn pool(&self, boxes: &[RBox], size: usize, mirrored: bool) -> Tensor<4> {
+        let op = RoiAlignRotated {
+            size,
+            sampling: self.cfg.roi.sampling,
+        };
+        let (maps, boxes) = self.view(boxes, mirrored);
+        let canonical = self.cfg.roi.pool_canonical;
+        pool_cpu(
+            &maps.fpn,
+            &self.cfg.strides(),
+            canonical,
+            &boxes,
+            op,
+            &self.device,
+        )
+    }
+
+    /// The fine stage pooled on mask frames `boxes` (see [`Views::pool`]).
+    fn pool_fine(&self, boxes: &[RBox], mirrored: bool) -> Option<Tensor<4>> {
+        let (maps, boxes) = self.view(boxes, mirrored);
+        let op = fine_op(self.cfg);
+        let fine = maps.fine.as_ref()?;
+        Some(pool_cpu(
+            std::slice::from_ref(fine),
+            &[FINE_STRIDE],
+            1.0,
+            &boxes,
+            op,
+            &self.device,
+        ))
+    }
+
+    /// The maps to pool from, and the boxes in their image.
+    fn view<'b>(&self, boxes: &'b [RBox], mirrored: bool) -> (&Maps, Cow<'b, [RBox]>) {
+        match (self.mirror, mirrored) {
+            (Some(m), true) => {
+                let width = self.width;
+                let boxes = boxes.iter().map(|b| mirror::mirrored_box(b, width));
+                (m, Cow::Owned(boxes.collect()))
+            }
+            _ => (self.image, Cow::Borrowed(boxes)),
+        }
+    }
+
+    /// The views to run a head on: the image, then the mirror if any.
+    fn sides(&self) -> Vec<bool> {
+        if self.mirror.is_some() {
+            vec![false, true]
+        } else {
+            vec![false]
+        }
+    }
+}
+
+/// The image as a `[1, 1, H', W']` tensor padded to a multiple of 16 at
+/// the bottom and right, so that coordinates are unchanged.
+fn padded(pixels: &[f32], width: usize, height: usize, device: &Device) -> Tensor<4> {
+    let (pw, ph) = (width.div_ceil(16) * 16, height.div_ceil(16) * 16);
+    let mut out = vec![normalise(0); pw * ph];
+    for y in 0..height {
+        out[y * pw..y * pw + width].copy_from_slice(&pixels[y * width..(y + 1) * width]);
+    }
+    tensor(out, [1, 1, ph, pw], device)
+}
+
+/// The element-wise mean of one head's outputs over the views.
+fn mean(outputs: Vec<Vec<f32>>) -> Vec<f32> {
+    let n = outputs.len() as f32;
+    let mut it = outputs.into_iter();
+    let mut sum = it.next().unwrap_or_default();
+    for o in it {
+        sum.iter_mut().zip(o).for_each(|(a, b)| *a += b);
+    }
+    sum.iter_mut().for_each(|a| *a /= n);
+    sum
+}
+
+/// The box head's class probabilities (`[R, classes + 1]`) and deltas
+/// (`[R, 5]`) for `boxes`, averaged over the views (a mirrored box's x
+/// and angle deltas change sign).
+fn box_outputs(net: &PartNet, views: &Views, boxes: &[RBox]) -> (Vec<f32>, Vec<f32>) {
+    let (mut probs, mut deltas) = (Vec::new(), Vec::new());
+    for m in views.sides() {
+        let out = net
+            .box_head
+            .forward(views.pool(boxes, views.cfg.roi.box_pool, m));
+        let mut d = floats(out.deltas);
+        if m {
+            mirror::unmirror_deltas(&mut d);
+        }
+        probs.push(floats(softmax(out.class_logits, 1)));
+        deltas.push(d);
+    }
+    (mean(probs), mean(deltas))
+}
+
+/// Mask probabilities on the mask frames `mboxes`, averaged over the views.
+fn mask_outputs(net: &PartNet, views: &Views, mboxes: &[RBox], classes: &[usize]) -> Vec<f32> {
+    let cfg = views.cfg;
+    let outs = views.sides().into_iter().map(|m| {
+        let pooled = views.pool(mboxes, cfg.roi.mask_pool, m);
+        let mut p = mask_probs(net, pooled, views.pool_fine(mboxes, m), classes);
+        if m {
+            mirror::unmirror_grids(&mut p, cfg.roi.mask_side());
+        }
+        p
+    });
+    mean(outs.collect())
+}
+
+/// The correlation head's outputs for the kept parts.
+struct Corr {
+    u: Vec<f32>,
+    sib_p: Vec<f32>,
+    sib_off: Vec<f32>,
+}
+
+/// The correlation head on the parts' boxes and context squares `ctx`,
+/// averaged over the views.
+fn corr_outputs(net: &PartNet, views: &Views, boxes: &[RBox], ctx: &[RBox]) -> Corr {
+    let (size, g) = (views.cfg.roi.box_pool, views.cfg.roi.corr_grid);
+    let (mut u, mut sib_p, mut sib_off) = (Vec::new(), Vec::new(), Vec::new());
+    for m in views.sides() {
+        let c = net
+            .corr_head
+            .forward(views.pool(boxes, size, m), views.pool(ctx, size, m));
+        let (mut cu, mut cp, mut co) = (
+            floats(c.u),
+            floats(sigmoid(c.sibling_logits)),
+            floats(c.sibling_offsets),
+        );
+        if m {
+            mirror::unmirror_vectors(&mut cu);
+            mirror::unmirror_grids(&mut cp, g);
+            mirror::unmirror_cell_vectors(&mut co, g);
+        }
+        u.push(cu);
+        sib_p.push(cp);
+        sib_off.push(co);
+    }
+    Corr {
+        u: mean(u),
+        sib_p: mean(sib_p),
+        sib_off: mean(sib_off),
+    }
 }
 
 /// Whether a decoded box can be pooled and pasted: finite, and at least a
@@ -850,14 +1006,14 @@ fn usable(b: &RBox) -> bool {
     b.w >= 1.0 && b.h >= 1.0 && b.to_array().iter().all(|x| x.is_finite())
 }
 
-/// Moves each box by the box head's deltas for its own pooled features
-/// (`pool`), once ([`crate::config::RoiConfig::refine_passes`]); a box
-/// whose refinement is not [`usable`] stays where it was.
-fn refine(net: &PartNet, boxes: &mut [RBox], pool: impl Fn(&[RBox]) -> Tensor<4>) {
+/// Moves each box by the box head's deltas (`deltas`, `[R, 5]`) for its
+/// own pooled features, once ([`crate::config::RoiConfig::refine_passes`]);
+/// a box whose refinement is not [`usable`] stays where it was.
+fn refine(boxes: &mut [RBox], deltas: impl Fn(&[RBox]) -> Vec<f32>) {
     if boxes.is_empty() {
         return;
     }
-    let deltas = floats(net.box_head.forward(pool(boxes)).deltas);
+    let deltas = deltas(boxes);
     for (n, b) in boxes.iter_mut().enumerate() {
         let moved = decode_deltas(b, deltas_at(&deltas, n), ROI_BOX_WEIGHTS);
         if usable(&moved) {

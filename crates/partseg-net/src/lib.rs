@@ -20,6 +20,7 @@
 //! - [`data`], [`train`], [`checkpoint`], [`infer`]: datasets and
 //!   augmentation, the training loop, model folders, and the whole
 //!   image → instances pipeline with `partseg_core::aggregate`;
+//! - [`mirror`]: the test-time flip's boxes, grids and vectors;
 //! - [`tune`]: a model's inference settings chosen on a validation set.
 
 pub mod anchors;
@@ -31,6 +32,7 @@ pub mod frame;
 pub mod infer;
 pub mod losses;
 pub mod matcher;
+pub mod mirror;
 pub mod model;
 pub mod proposals;
 pub mod roi_align;

@@ -1,5 +1,6 @@
 //! Choosing a model's inference settings on a validation set (`partseg
-//! tune`): the box head's extra passes
+//! tune`): the test-time flip ([`crate::config::RoiConfig::flip_test`]),
+//! the box head's extra passes
 //! ([`crate::config::RoiConfig::refine_passes`]), the RoI NMS IoU
 //! ([`crate::config::RoiConfig::nms`]), the mask frame's margin
 //! ([`crate::config::RoiConfig::mask_margin`]), ε
@@ -8,10 +9,10 @@
 //! mask-quality power of the scores
 //! ([`crate::config::RoiConfig::mask_score_power`]), one after the other.
 //!
-//! The passes, the NMS and the margin decide which boxes the mask and
-//! correlation heads see, so each value runs the network once per image,
-//! scored at the model's other settings (the NMS at the chosen passes, the
-//! margin at the chosen NMS); the rest act
+//! The flip, the passes, the NMS and the margin change what the heads
+//! give, so each value runs the network once per image, scored at the
+//! model's other settings (the passes at the chosen flip, the NMS at the
+//! chosen passes, the margin at the chosen NMS); the rest act
 //! after the network: every setting of the
 //! ε × threshold grid only reads the kept sibling maps again
 //! ([`crate::siblings::SiblingMap`]), regroups and scores, and each power
@@ -38,6 +39,7 @@ const MAX_DETS: usize = 200;
 /// The settings tried.
 #[derive(Clone, Debug)]
 pub struct Grid {
+    pub flip: Vec<bool>,
     pub refine: Vec<usize>,
     pub nms: Vec<f64>,
     pub margin: Vec<f64>,
@@ -49,6 +51,7 @@ pub struct Grid {
 impl Default for Grid {
     fn default() -> Self {
         Grid {
+            flip: vec![false, true],
             refine: vec![0, 1, 2],
             nms: vec![0.3, 0.4, 0.5, 0.6, 0.7, 0.8],
             margin: vec![0.0, 0.03, 0.06],
@@ -59,11 +62,12 @@ impl Default for Grid {
     }
 }
 
-/// Inference settings: the box head's extra passes, the NMS IoU, the mask
-/// frame's margin, ε, the sibling threshold of each network class and the
-/// mask-quality power.
+/// Inference settings: the test-time flip, the box head's extra passes,
+/// the NMS IoU, the mask frame's margin, ε, the sibling threshold of each
+/// network class and the mask-quality power.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Settings {
+    pub flip: bool,
     pub refine: usize,
     pub nms: f64,
     pub margin: f64,
@@ -77,6 +81,7 @@ impl Settings {
     pub fn of(model: &Model) -> Settings {
         let roi = &model.info.config.roi;
         Settings {
+            flip: roi.flip_test,
             refine: roi.refine_passes,
             nms: roi.nms,
             margin: roi.mask_margin,
@@ -91,6 +96,7 @@ impl Settings {
     /// Writes these settings into `model`'s configuration.
     pub fn apply(&self, model: &mut Model) {
         let roi = &mut model.info.config.roi;
+        roi.flip_test = self.flip;
         roi.refine_passes = self.refine;
         roi.nms = self.nms;
         roi.mask_margin = self.margin;
@@ -111,7 +117,9 @@ type Best = (Settings, Summary, Vec<Segmented>);
 pub struct Tuned {
     pub before: (Settings, Summary),
     pub after: (Settings, Summary),
-    /// Each number of passes at the model's other settings.
+    /// Flip off and on at the model's other settings.
+    pub flip: Vec<(bool, Summary)>,
+    /// Each number of passes at the chosen flip.
     pub refine: Vec<(usize, Summary)>,
     /// Each NMS value at the chosen passes: (IoU, scores).
     pub nms: Vec<Tried>,
@@ -147,7 +155,8 @@ fn better(a: &Summary, b: &Summary) -> bool {
 }
 
 /// Runs `model` on `val`'s images (restricted to the classes `only`, as
-/// `segment --objects` does) once per number of passes, then once per NMS
+/// `segment --objects` does) with and without the flip, then once per
+/// number of passes at the better, then once per NMS
 /// value of `grid` at the best, then once per margin at the best NMS, and
 /// searches the rest at the best margin;
 /// `progress` is told of each network pass and each scoring as they are
@@ -160,11 +169,12 @@ pub fn tune(
     mut progress: impl FnMut(usize, usize),
 ) -> Result<Tuned> {
     let before = Settings::of(model);
+    let flips = with_own(&grid.flip, before.flip);
     let refine_values = with_own(&grid.refine, before.refine);
     let nms_values = with_own(&grid.nms, before.nms);
     let margins = with_own(&grid.margin, before.margin);
     let powers = with_own(&grid.power, before.power);
-    let runs = refine_values.len() + nms_values.len() + margins.len();
+    let runs = flips.len() + refine_values.len() + nms_values.len() + margins.len();
     let scorings = runs + grid.eps.len() * grid.thresh.len() + 1 + powers.len();
     let total = runs * val.images.len() + scorings;
     let mut done = 0;
@@ -172,7 +182,9 @@ pub fn tune(
         done += 1;
         progress(done, total);
     };
-    let tries = each(&refine_values, &before, |s, v| s.refine = v);
+    let tries = each(&flips, &before, |s, v| s.flip = v);
+    let (by_flip, (at_flip, ..)) = by_network(model, val, &tries, &before, only, &mut tick)?;
+    let tries = each(&refine_values, &at_flip, |s, v| s.refine = v);
     let (by_refine, (at_refine, ..)) = by_network(model, val, &tries, &before, only, &mut tick)?;
     let tries = each(&nms_values, &at_refine, |s, v| s.nms = v);
     let (by_nms, (at_nms, ..)) = by_network(model, val, &tries, &at_refine, only, &mut tick)?;
@@ -197,11 +209,12 @@ pub fn tune(
         before.power,
         &mut tick,
     )?;
-    let own = by_refine.iter().find(|s| s.0 == before);
-    let own = own.expect("the model's passes are tried").1.clone();
+    let own = by_flip.iter().find(|s| s.0 == before);
+    let own = own.expect("the model's flip is tried").1.clone();
     Ok(Tuned {
         before: (before, own),
         after,
+        flip: by_flip.into_iter().map(|(s, m)| (s.flip, m)).collect(),
         refine: by_refine.into_iter().map(|(s, m)| (s.refine, m)).collect(),
         nms: by_nms.into_iter().map(|(s, m)| (s.nms, m)).collect(),
         margin: by_margin.into_iter().map(|(s, m)| (s.margin, m)).collect(),
@@ -430,6 +443,7 @@ mod tests {
             (30.0, 0.3, summary(&[("screw", 0.3), ("wrench", 0.45)])),
         ];
         let before = Settings {
+            flip: false,
             refine: 0,
             nms: 0.5,
             margin: 0.0,
@@ -441,6 +455,7 @@ mod tests {
         assert_eq!(
             got,
             Settings {
+                flip: false,
                 refine: 0,
                 nms: 0.5,
                 margin: 0.0,

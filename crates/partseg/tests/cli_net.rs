@@ -206,6 +206,28 @@ fn train_segment_resume_and_clear_errors() {
         .collect();
     assert_eq!(names, ["000000.png", "000001.png"].map(String::from).into());
     assert!(folder.join("000001.overlay.png").is_file());
+    // A model with the test-time flip segments otherwise, and as the model
+    // without it under `--no-flip`.
+    let flipped = tmp.path().join("flipped");
+    std::fs::create_dir_all(&flipped).unwrap();
+    std::fs::copy(
+        model.join("weights.safetensors"),
+        flipped.join("weights.safetensors"),
+    )
+    .unwrap();
+    let mut flip_info = info.clone();
+    assert_eq!(flip_info["config"]["roi"]["flip_test"], false);
+    flip_info["config"]["roi"]["flip_test"] = true.into();
+    std::fs::write(flipped.join("model.json"), flip_info.to_string()).unwrap();
+    let results_of = |m: &Path, flag: &[&str], out: &str| {
+        let out = tmp.path().join(out);
+        let args = ["segment", "--model", s(m), s(&img), "--score", "0"];
+        ok(&[&args[..], flag, &["--out", s(&out)]].concat());
+        std::fs::read_to_string(out.join("results.json")).unwrap()
+    };
+    let plain = results_of(&model, &[], "seg-plain");
+    assert_ne!(results_of(&flipped, &[], "seg-flip"), plain);
+    assert_eq!(results_of(&flipped, &["--no-flip"], "seg-noflip"), plain);
     let twice = tmp.path().join("seg-twice");
     let e = fails(&[
         "segment",
@@ -423,7 +445,8 @@ fn tune_writes_settings_that_segment_reproduces() {
     let tune = ["tune", "--model", s(&model), "--data", s(&val)];
     let dry = ok(&[&tune[..], &["--dry-run", "--objects", "wrench"]].concat());
     assert!(
-        dry.contains("by box-head passes: 0: ")
+        dry.contains("by test-time flip: false: ")
+            && dry.contains("by box-head passes: 0: ")
             && dry.contains("passes, by RoI NMS IoU:")
             && dry.contains("by mask-frame margin: 0: ")
             && dry.contains("ε   20")
@@ -448,19 +471,16 @@ fn tune_writes_settings_that_segment_reproduces() {
         // Better unrounded; the printed 3 decimals may tie.
         assert!(sum("chosen:") >= sum("model's:"), "{out}");
         assert_eq!(roi["class_sibling_thresh"].as_array().unwrap().len(), 6);
-        // "chosen: ... (passes 2, NMS 0.4, margin 0, ε 20, ..., power 4)": what
-        // model.json has.
+        // "chosen: ... (flip true, passes 2, NMS 0.4, margin 0, ε 20, ..., power 4)":
+        // what model.json has.
         let line = out.lines().find(|l| l.starts_with("chosen:")).unwrap();
-        let value = |key: &str| -> f64 {
+        let text = |key: &str| {
             let rest = line.split(key).nth(1).unwrap();
-            rest.split([',', ')'])
-                .next()
-                .unwrap()
-                .trim()
-                .parse()
-                .unwrap()
+            rest.split([',', ')']).next().unwrap().trim().to_string()
         };
-        assert_eq!(roi["refine_passes"].as_f64(), Some(value("(passes ")));
+        let value = |key: &str| -> f64 { text(key).parse().unwrap() };
+        assert_eq!(roi["flip_test"].as_bool(), text("(flip ").parse().ok());
+        assert_eq!(roi["refine_passes"].as_f64(), Some(value(" passes ")));
         assert_eq!(roi["nms"].as_f64(), Some(value(" NMS ")), "{out}");
         assert_eq!(roi["mask_margin"].as_f64(), Some(value(" margin ")));
         assert_eq!(roi["mask_score_power"].as_f64(), Some(value("power ")));

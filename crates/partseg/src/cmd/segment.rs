@@ -52,10 +52,14 @@ pub struct Settings {
     /// the best of these classes instead of being lost to a look-alike.
     #[arg(long, value_delimiter = ',')]
     pub objects: Vec<String>,
+    /// Skip the test-time flip of a model that has it (`roi.flip_test`):
+    /// the network takes about 0.6 of the time, a little less accurate.
+    #[arg(long)]
+    pub no_flip: bool,
 }
 
 impl Settings {
-    /// Checks the flags, sets `--score` in the model, and gives the
+    /// Checks the flags, sets `--score` and `--no-flip` in the model, and gives the
     /// aggregation parameters and the class indices of `--objects`.
     pub fn apply(&self, model: &mut Model) -> Result<(Params, Option<Vec<usize>>)> {
         let mut p = model.info.aggregate_params();
@@ -71,6 +75,9 @@ impl Settings {
                 bail!("--score must lie in [0, 1], not {t}");
             }
             model.info.config.roi.score_thresh = t;
+        }
+        if self.no_flip {
+            model.info.config.roi.flip_test = false;
         }
         Ok((p, only(&model.info, &self.objects).context("--objects")?))
     }

@@ -1,5 +1,5 @@
-//! `partseg tune`: chooses a model's inference settings — the box head's
-//! extra passes, the RoI NMS IoU, the mask frame's margin, ε, each class's sibling-map threshold
+//! `partseg tune`: chooses a model's inference settings — the test-time flip, the box
+//! head's extra passes, the RoI NMS IoU, the mask frame's margin, ε, each class's sibling-map threshold
 //! and the mask-quality power of the scores — on a validation set, and writes them into its
 //! `model.json` when they score better there (see `partseg_net::tune`).
 
@@ -58,7 +58,12 @@ pub fn run(args: Args) -> Result<()> {
     })?;
     bar.finish_and_clear();
     println!("AP50/AP75 (tune maximises their sum):");
-    println!("by box-head passes: {}", row(&tuned.refine));
+    println!("by test-time flip: {}", row(&tuned.flip));
+    println!(
+        "at flip {}, by box-head passes: {}",
+        tuned.after.0.flip,
+        row(&tuned.refine)
+    );
     println!(
         "at {} passes, by RoI NMS IoU: {}",
         tuned.after.0.refine,
@@ -125,10 +130,11 @@ fn line(s: &Settings, m: &Summary, names: &[&str]) -> String {
         .map(|(n, t)| format!("{n} {t}"))
         .collect();
     format!(
-        "AP50 {:.3} AP75 {:.3} mIoU {:.3}  (passes {}, NMS {}, margin {}, ε {}, sibling thresholds {}, power {})",
+        "AP50 {:.3} AP75 {:.3} mIoU {:.3}  (flip {}, passes {}, NMS {}, margin {}, ε {}, sibling thresholds {}, power {})",
         m.average.ap50,
         m.average.ap75,
         m.average.miou,
+        s.flip,
         s.refine,
         s.nms,
         s.margin,
