@@ -23,7 +23,7 @@ enum Command {
     Aggregate(cmd::aggregate::Args),
     /// Train the part-aware network.
     Train(cmd::train::Args),
-    /// Choose a model's inference settings (box passes, NMS, mask margin, ε, sibling thresholds, score power) on a validation set.
+    /// Choose a model's inference settings (test-time flip, box passes, NMS, mask margin, ε, sibling thresholds, score power) on a validation set.
     Tune(cmd::tune::Args),
     /// Copy a model with 16-bit weights (half the file).
     Compact(cmd::compact::Args),
