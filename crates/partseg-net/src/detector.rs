@@ -710,7 +710,9 @@ impl PartNet {
 }
 
 /// Detects parts in one image (`pixels` normalised, `height × width`);
-/// masks stay on their box grids (see [`PartDetection::probs`]).
+/// masks stay on their box grids (see [`PartDetection::probs`]). With
+/// [`crate::config::RoiConfig::flip_test`] every RoI head's output is the
+/// mean over the image and its mirror ([`crate::mirror`]).
 ///
 /// `only`: class indices the image is known to hold (a bin of one kind of
 /// part); a RoI then takes the best of these classes, so a part that the
