@@ -3,7 +3,8 @@
 //! scenes after a warm-up, with the backbone + RPN forward alone as the
 //! same-process baseline, the network without the box head's extra
 //! passes (`roi.refine_passes` 0) for their cost, and with the test-time
-//! flip (`roi.flip_test`) the other way from the model's. Run: `cargo bench -p
+//! flip (`roi.flip_test`) the other way from the model's, and with all
+//! four flips (`roi.flip_test_vertical` too). Run: `cargo bench -p
 //! partseg-net --bench segment [-- MODEL]` (default: the shipped
 //! `models/default`).
 
@@ -47,9 +48,12 @@ fn main() -> anyhow::Result<()> {
     let mut flipped = model.clone();
     let flip = !model.info.config.roi.flip_test;
     flipped.info.config.roi.flip_test = flip;
+    let mut four = model.clone();
+    four.info.config.roi.flip_test = true;
+    four.info.config.roi.flip_test_vertical = true;
     let (mut net, mut paste, mut agg, mut total, mut base) =
         (vec![], vec![], vec![], vec![], vec![]);
-    let (mut net0, mut net_flip) = (vec![], vec![]);
+    let (mut net0, mut net_flip, mut net_four) = (vec![], vec![], vec![]);
     let (mut parts, mut instances) = (0, 0);
     for i in 0..SCENES {
         let img = generator.scene(i).image;
@@ -61,6 +65,8 @@ fn main() -> anyhow::Result<()> {
         net0.push(s0.timings.network);
         let sf = partseg_net::infer::segment(&flipped, &img, &params, None);
         net_flip.push(sf.timings.network);
+        let s4 = partseg_net::infer::segment(&four, &img, &params, None);
+        net_four.push(s4.timings.network);
         net.push(t.network);
         paste.push(t.paste);
         agg.push(t.aggregate);
@@ -99,6 +105,7 @@ fn main() -> anyhow::Result<()> {
             row("network", net),
             row("network, refine_passes 0", net0),
             row(&format!("network, flip_test {flip}"), net_flip),
+            row("network, 4 flips", net_four),
             row("paste", paste),
             row("aggregate", agg),
             row("total", total),

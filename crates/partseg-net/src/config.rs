@@ -160,6 +160,14 @@ pub struct RoiConfig {
     /// passes. Models saved before the field have it off.
     #[serde(default)]
     pub flip_test: bool,
+    /// The vertical mirror as another view of the test-time flip (y → H −
+    /// y; with [`RoiConfig::flip_test`] also the half turn, four views in
+    /// all): the training augmentation covers quarter turns and flips, so
+    /// these views are as familiar to the net as the mirror. Off in the
+    /// shipped models (the network's time grows with the views); `segment
+    /// --flips 4` turns it on. Models saved before the field have it off.
+    #[serde(default)]
+    pub flip_test_vertical: bool,
     /// The mask head also reads the stride-2 backbone stage, pooled on
     /// the mask frame at the mask's own resolution and joined to the
     /// upsampled head features by a 1×1 layer ([`crate::model::MaskHead`]):
@@ -415,6 +423,7 @@ impl NetConfig {
                 mask_up: one(),
                 mask_margin: 0.0,
                 flip_test: false,
+                flip_test_vertical: false,
                 mask_fine: false,
                 sampling: 2,
                 fc_dim: 256,

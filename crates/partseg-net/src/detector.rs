@@ -20,7 +20,7 @@ use crate::config::{NetConfig, ROI_BOX_WEIGHTS, RPN_BOX_WEIGHTS};
 use crate::frame;
 use crate::losses::{bce_with_logits, cross_entropy, smooth_l1};
 use crate::matcher::{match_boxes, sample, Label};
-use crate::mirror;
+use crate::mirror::Flip;
 use crate::model::{PartNet, FINE_STRIDE};
 use crate::proposals::{deltas_at, proposals_of};
 use crate::roi_align::{CpuMap, RoiAlignRotated};
@@ -711,8 +711,9 @@ impl PartNet {
 
 /// Detects parts in one image (`pixels` normalised, `height × width`);
 /// masks stay on their box grids (see [`PartDetection::probs`]). With
-/// [`crate::config::RoiConfig::flip_test`] every RoI head's output is the
-/// mean over the image and its mirror ([`crate::mirror`]).
+/// [`crate::config::RoiConfig::flip_test`] (and `flip_test_vertical`)
+/// every RoI head's output is the mean over the image and its mirrors
+/// ([`crate::mirror`]).
 ///
 /// `only`: class indices the image is known to hold (a bin of one kind of
 /// part); a RoI then takes the best of these classes, so a part that the
@@ -737,21 +738,24 @@ pub fn detect(
     if props.is_empty() {
         return Vec::new();
     }
-    let mirror = cfg.roi.flip_test.then(|| {
-        let flipped = mirror::mirrored_pixels(pixels, width);
+    let mut maps = vec![(Flip::NONE, image)];
+    for flip in Flip::views(cfg.roi.flip_test, cfg.roi.flip_test_vertical)
+        .into_iter()
+        .skip(1)
+    {
+        let seen = flip.pixels(pixels, width);
         let (feats, fine) = net
             .backbone
-            .forward_fine(padded(&flipped, width, height, &device));
-        Maps::new(cfg, &feats, &fine)
-    });
+            .forward_fine(padded(&seen, width, height, &device));
+        maps.push((flip, Maps::new(cfg, &feats, &fine)));
+    }
     let views = Views {
         cfg,
         device,
-        image: &image,
-        mirror: mirror.as_ref(),
-        width: width as f64,
+        maps,
+        size: (width as f64, height as f64),
     };
-    let (scores, deltas) = box_outputs(net, &views, &props);
+    let (scores, deltas) = box_outputs(net, &views, &props, true);
     let nc = cfg.num_classes;
     // Best foreground class per RoI, thresholded, refined, then one NMS
     // over all classes (see [`crate::config::RoiConfig::nms`]).
@@ -777,7 +781,7 @@ pub fn detect(
     let mut kept = nms(&boxes, &sc, cfg.roi.nms, cfg.roi.max_detections);
     let mut boxes: Vec<RBox> = kept.iter().map(|&i| boxes[i]).collect();
     for _ in 0..cfg.roi.refine_passes {
-        refine(&mut boxes, |b| box_outputs(net, &views, b).1);
+        refine(&mut boxes, |b| box_outputs(net, &views, b, false).1);
         let scores: Vec<f64> = kept.iter().map(|&i| sc[i]).collect();
         let again = nms(&boxes, &scores, cfg.roi.nms, cfg.roi.max_detections);
         kept = again.iter().map(|&j| kept[j]).collect();
@@ -842,26 +846,26 @@ impl Maps {
     }
 }
 
-/// What the RoI heads pool from: the image's maps and, for the test-time
-/// flip ([`crate::config::RoiConfig::flip_test`]), its mirror's.
+/// What the RoI heads pool from: the maps of the image and, for the
+/// test-time flips ([`crate::config::RoiConfig::flip_test`]), of each of
+/// its mirrors, the image's first.
 struct Views<'a> {
     cfg: &'a NetConfig,
     device: Device,
-    image: &'a Maps,
-    mirror: Option<&'a Maps>,
-    width: f64,
+    maps: Vec<(Flip, Maps)>,
+    /// The image's width and height.
+    size: (f64, f64),
 }
 
 impl Views<'_> {
-    /// RoIAlign of `boxes` from the image, or (`mirrored`) of their
-    /// mirror images from the mirror's maps.
-    fn pool(&self, boxes: &[RBox], size: usize, mirrored: bool) -> Tensor<4> {
+    /// RoIAlign, from a view's `maps`, of `boxes` as `flip` sees them.
+    fn pool(&self, (flip, maps): &(Flip, Maps), boxes: &[RBox], size: usize) -> Tensor<4> {
         let op = RoiAlignRotated {
             size,
             sampling: self.cfg.roi.sampling,
         };
-        let (maps, boxes) = self.view(boxes, mirrored);
         let canonical = self.cfg.roi.pool_canonical;
+        let boxes = self.seen(*flip, boxes);
         pool_cpu(
             &maps.fpn,
             &self.cfg.strides(),
@@ -873,39 +877,26 @@ impl Views<'_> {
     }
 
     /// The fine stage pooled on mask frames `boxes` (see [`Views::pool`]).
-    fn pool_fine(&self, boxes: &[RBox], mirrored: bool) -> Option<Tensor<4>> {
-        let (maps, boxes) = self.view(boxes, mirrored);
-        let op = fine_op(self.cfg);
+    fn pool_fine(&self, (flip, maps): &(Flip, Maps), boxes: &[RBox]) -> Option<Tensor<4>> {
         let fine = maps.fine.as_ref()?;
+        let boxes = self.seen(*flip, boxes);
         Some(pool_cpu(
             std::slice::from_ref(fine),
             &[FINE_STRIDE],
             1.0,
             &boxes,
-            op,
+            fine_op(self.cfg),
             &self.device,
         ))
     }
 
-    /// The maps to pool from, and the boxes in their image.
-    fn view<'b>(&self, boxes: &'b [RBox], mirrored: bool) -> (&Maps, Cow<'b, [RBox]>) {
-        match (self.mirror, mirrored) {
-            (Some(m), true) => {
-                let width = self.width;
-                let boxes = boxes.iter().map(|b| mirror::mirrored_box(b, width));
-                (m, Cow::Owned(boxes.collect()))
-            }
-            _ => (self.image, Cow::Borrowed(boxes)),
+    /// `boxes` as `flip` sees them.
+    fn seen<'b>(&self, flip: Flip, boxes: &'b [RBox]) -> Cow<'b, [RBox]> {
+        if flip == Flip::NONE {
+            return Cow::Borrowed(boxes);
         }
-    }
-
-    /// The views to run a head on: the image, then the mirror if any.
-    fn sides(&self) -> Vec<bool> {
-        if self.mirror.is_some() {
-            vec![false, true]
-        } else {
-            vec![false]
-        }
+        let (w, h) = self.size;
+        Cow::Owned(boxes.iter().map(|b| flip.rbox(b, w, h)).collect())
     }
 }
 
@@ -932,20 +923,25 @@ fn mean(outputs: Vec<Vec<f32>>) -> Vec<f32> {
     sum
 }
 
-/// The box head's class probabilities (`[R, classes + 1]`) and deltas
-/// (`[R, 5]`) for `boxes`, averaged over the views (a mirrored box's x
-/// and angle deltas change sign).
-fn box_outputs(net: &PartNet, views: &Views, boxes: &[RBox]) -> (Vec<f32>, Vec<f32>) {
+/// The box head's class probabilities (`[R, classes + 1]`, empty unless
+/// `classes`: the refinement passes need only the deltas) and deltas
+/// (`[R, 5]`) for `boxes`, averaged over the views.
+fn box_outputs(
+    net: &PartNet,
+    views: &Views,
+    boxes: &[RBox],
+    classes: bool,
+) -> (Vec<f32>, Vec<f32>) {
     let (mut probs, mut deltas) = (Vec::new(), Vec::new());
-    for m in views.sides() {
+    for view in &views.maps {
         let out = net
             .box_head
-            .forward(views.pool(boxes, views.cfg.roi.box_pool, m));
+            .forward(views.pool(view, boxes, views.cfg.roi.box_pool));
         let mut d = floats(out.deltas);
-        if m {
-            mirror::unmirror_deltas(&mut d);
+        view.0.undo_deltas(&mut d);
+        if classes {
+            probs.push(floats(softmax(out.class_logits, 1)));
         }
-        probs.push(floats(softmax(out.class_logits, 1)));
         deltas.push(d);
     }
     (mean(probs), mean(deltas))
@@ -954,12 +950,10 @@ fn box_outputs(net: &PartNet, views: &Views, boxes: &[RBox]) -> (Vec<f32>, Vec<f
 /// Mask probabilities on the mask frames `mboxes`, averaged over the views.
 fn mask_outputs(net: &PartNet, views: &Views, mboxes: &[RBox], classes: &[usize]) -> Vec<f32> {
     let cfg = views.cfg;
-    let outs = views.sides().into_iter().map(|m| {
-        let pooled = views.pool(mboxes, cfg.roi.mask_pool, m);
-        let mut p = mask_probs(net, pooled, views.pool_fine(mboxes, m), classes);
-        if m {
-            mirror::unmirror_grids(&mut p, cfg.roi.mask_side());
-        }
+    let outs = views.maps.iter().map(|view| {
+        let pooled = views.pool(view, mboxes, cfg.roi.mask_pool);
+        let mut p = mask_probs(net, pooled, views.pool_fine(view, mboxes), classes);
+        view.0.undo_grids(&mut p, cfg.roi.mask_side());
         p
     });
     mean(outs.collect())
@@ -977,20 +971,19 @@ struct Corr {
 fn corr_outputs(net: &PartNet, views: &Views, boxes: &[RBox], ctx: &[RBox]) -> Corr {
     let (size, g) = (views.cfg.roi.box_pool, views.cfg.roi.corr_grid);
     let (mut u, mut sib_p, mut sib_off) = (Vec::new(), Vec::new(), Vec::new());
-    for m in views.sides() {
+    for view in &views.maps {
         let c = net
             .corr_head
-            .forward(views.pool(boxes, size, m), views.pool(ctx, size, m));
+            .forward(views.pool(view, boxes, size), views.pool(view, ctx, size));
         let (mut cu, mut cp, mut co) = (
             floats(c.u),
             floats(sigmoid(c.sibling_logits)),
             floats(c.sibling_offsets),
         );
-        if m {
-            mirror::unmirror_vectors(&mut cu);
-            mirror::unmirror_grids(&mut cp, g);
-            mirror::unmirror_cell_vectors(&mut co, g);
-        }
+        let flip = view.0;
+        flip.undo_vectors(&mut cu);
+        flip.undo_grids(&mut cp, g);
+        flip.undo_cell_vectors(&mut co, g);
         u.push(cu);
         sib_p.push(cp);
         sib_off.push(co);

@@ -47,7 +47,15 @@ fn main() {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
     partseg_net::keep_freed_memory();
-    let cli = Cli::parse();
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        // `--help`, `--version`: printed as clap prints them.
+        Err(e) if !e.use_stderr() => e.exit(),
+        Err(e) => {
+            eprintln!("partseg: {}", usage_error(&e.to_string()));
+            std::process::exit(2);
+        }
+    };
     let result = match cli.command {
         Command::Synth(a) => cmd::synth::run(a),
         Command::Decouple(a) => cmd::decouple::run(a),
@@ -67,4 +75,17 @@ fn main() {
         eprintln!("partseg: error: {}", msg.join(": "));
         std::process::exit(1);
     }
+}
+
+/// A clap usage error on one line, as every other error: its lines up to
+/// the usage text or the pointer to `--help` (the problem, the possible
+/// values, a tip), joined.
+fn usage_error(text: &str) -> String {
+    let lines: Vec<&str> = text
+        .lines()
+        .map(str::trim)
+        .take_while(|l| !l.starts_with("Usage:") && !l.starts_with("For more information"))
+        .filter(|l| !l.is_empty())
+        .collect();
+    lines.join("; ")
 }

@@ -206,8 +206,9 @@ fn train_segment_resume_and_clear_errors() {
         .collect();
     assert_eq!(names, ["000000.png", "000001.png"].map(String::from).into());
     assert!(folder.join("000001.overlay.png").is_file());
-    // A model with the test-time flip segments otherwise, and as the model
-    // without it under `--no-flip`.
+    // A model with the test-time flip segments otherwise, as the model
+    // without it under `--no-flip` (`--flips 1`), and otherwise again with
+    // all four flips; `--flips 2` gives the plain model the flip.
     let flipped = tmp.path().join("flipped");
     std::fs::create_dir_all(&flipped).unwrap();
     std::fs::copy(
@@ -226,8 +227,15 @@ fn train_segment_resume_and_clear_errors() {
         std::fs::read_to_string(out.join("results.json")).unwrap()
     };
     let plain = results_of(&model, &[], "seg-plain");
-    assert_ne!(results_of(&flipped, &[], "seg-flip"), plain);
+    let flip = results_of(&flipped, &[], "seg-flip");
+    assert_ne!(flip, plain);
     assert_eq!(results_of(&flipped, &["--no-flip"], "seg-noflip"), plain);
+    assert_eq!(results_of(&flipped, &["--flips", "1"], "seg-flips1"), plain);
+    assert_eq!(results_of(&model, &["--flips", "2"], "seg-flips2"), flip);
+    let four = results_of(&model, &["--flips", "4"], "seg-flips4");
+    assert!(four != plain && four != flip);
+    let e = fails(&["segment", "--model", s(&model), s(&img), "--flips", "3"]);
+    assert!(e.contains("--flips"), "{e}");
     let twice = tmp.path().join("seg-twice");
     let e = fails(&[
         "segment",

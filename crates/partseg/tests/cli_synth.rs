@@ -109,7 +109,10 @@ fn bad_input_is_a_one_line_error() {
     let o = o.to_str().unwrap();
     let empty = dir.path().join("empty");
     std::fs::create_dir(&empty).unwrap();
-    let cases: [(&[&str], &str); 4] = [
+    let cases: [(&[&str], &str); 6] = [
+        // clap's usage errors too, on one line.
+        (&["--frobnicate"], "unexpected argument '--frobnicate'"),
+        (&["--seed", "x"], "invalid value 'x' for '--seed"),
         (&["--objects", "spanner"], "unknown object 'spanner'"),
         (&["--templates", empty.to_str().unwrap()], "no templates"),
         (

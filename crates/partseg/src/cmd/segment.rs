@@ -54,12 +54,19 @@ pub struct Settings {
     pub objects: Vec<String>,
     /// Skip the test-time flip of a model that has it (`roi.flip_test`):
     /// the network takes about 0.6 of the time, a little less accurate.
-    #[arg(long)]
+    /// The same as `--flips 1`.
+    #[arg(long, conflicts_with = "flips")]
     pub no_flip: bool,
+    /// The views of the test-time flip, whatever the model's: 1 (the image
+    /// alone), 2 (and its mirror: `roi.flip_test`) or 4 (and the vertical
+    /// mirror and the half turn: `roi.flip_test_vertical` too; the network
+    /// takes about twice the time of 2).
+    #[arg(long, value_parser = ["1", "2", "4"])]
+    pub flips: Option<String>,
 }
 
 impl Settings {
-    /// Checks the flags, sets `--score` and `--no-flip` in the model, and gives the
+    /// Checks the flags, sets `--score` and the flips in the model, and gives the
     /// aggregation parameters and the class indices of `--objects`.
     pub fn apply(&self, model: &mut Model) -> Result<(Params, Option<Vec<usize>>)> {
         let mut p = model.info.aggregate_params();
@@ -76,8 +83,15 @@ impl Settings {
             }
             model.info.config.roi.score_thresh = t;
         }
-        if self.no_flip {
-            model.info.config.roi.flip_test = false;
+        let flips = if self.no_flip {
+            Some("1")
+        } else {
+            self.flips.as_deref()
+        };
+        if let Some(n) = flips {
+            let roi = &mut model.info.config.roi;
+            roi.flip_test = n != "1";
+            roi.flip_test_vertical = n == "4";
         }
         Ok((p, only(&model.info, &self.objects).context("--objects")?))
     }
