@@ -162,10 +162,20 @@ pub struct RoiConfig {
     pub flip_test: bool,
     /// The vertical mirror as another view of the test-time flip (y → H −
     /// y; with [`RoiConfig::flip_test`] also the half turn, four views in
-    /// all): the training augmentation covers quarter turns and flips, so
-    /// these views are as familiar to the net as the mirror. Off in the
-    /// shipped models (the network's time grows with the views); `segment
-    /// --flips 4` turns it on. Models saved before the field have it off.
+    /// all, `segment --flips 4`): the training augmentation covers
+    /// quarter turns and flips, so these views are as familiar to the net
+    /// as the mirror. Session 28, the shipped models, four views against
+    /// each model's own setting (two views, or one for the tri-sleeve and
+    /// L-connector): on 20 fresh scenes of each object (`synth --scenes 20
+    /// --per-scene 40-80 --seed 1019`) mean AP50 / AP75 / mIoU 0.769 /
+    /// 0.508 / 0.700 → 0.779 / 0.526 / 0.709, every object gaining (handle
+    /// AP75 0.516 → 0.557, L-connector AP50 0.818 → 0.841), on the test
+    /// sets 0.791 / 0.548 / 0.717 → 0.804 / 0.572 / 0.727; `models/default`
+    /// on 20 mixed scenes 0.684 / 0.382 / 0.629 → 0.695 / 0.407 / 0.639.
+    /// It costs 2.1× the network time of two views (`cargo bench -p
+    /// partseg-net --bench segment`: 406 → 867 ms on a slow hour), so the
+    /// shipped models leave it off and `tune` does not choose it. Models
+    /// saved before the field have it off.
     #[serde(default)]
     pub flip_test_vertical: bool,
     /// The mask head also reads the stride-2 backbone stage, pooled on

@@ -20,7 +20,7 @@
 //! - [`data`], [`train`], [`checkpoint`], [`infer`]: datasets and
 //!   augmentation, the training loop, model folders, and the whole
 //!   image → instances pipeline with `partseg_core::aggregate`;
-//! - [`mirror`]: the test-time flip's boxes, grids and vectors;
+//! - [`mirror`]: the test-time flips' views: boxes, grids and vectors;
 //! - [`tune`]: a model's inference settings chosen on a validation set.
 
 pub mod anchors;
