@@ -58,14 +58,11 @@ impl Flip {
 
     /// The image pixels (`width` per row) seen through this view.
     pub fn pixels(self, pixels: &[f32], width: usize) -> Vec<f32> {
-        let rows: Vec<&[f32]> = pixels.chunks(width).collect();
-        let ordered: Box<dyn Iterator<Item = &&[f32]>> = if self.y {
-            Box::new(rows.iter().rev())
-        } else {
-            Box::new(rows.iter())
-        };
+        let height = pixels.len() / width;
         let mut out = Vec::with_capacity(pixels.len());
-        for row in ordered {
+        for r in 0..height {
+            let src = if self.y { height - 1 - r } else { r };
+            let row = &pixels[src * width..(src + 1) * width];
             if self.x {
                 out.extend(row.iter().rev());
             } else {
