@@ -123,22 +123,23 @@ impl Flip {
     /// Reorders `[R, side, side, cell]` values: the cells of each row
     /// reversed for x, the rows of each grid for y.
     fn undo_cells(self, values: &mut [f32], side: usize, cell: usize) {
+        let row = side * cell;
         if self.x {
-            for row in values.chunks_mut(side * cell) {
-                let rev: Vec<f32> = row.chunks(cell).rev().flatten().copied().collect();
-                row.copy_from_slice(&rev);
-            }
+            values.chunks_mut(row).for_each(|r| reverse_chunks(r, cell));
         }
         if self.y {
-            let row = side * cell;
-            for grid in values.chunks_mut(side * row) {
-                for r in 0..side / 2 {
-                    let (top, bottom) = grid.split_at_mut((side - 1 - r) * row);
-                    top[r * row..(r + 1) * row].swap_with_slice(&mut bottom[..row]);
-                }
-            }
+            values
+                .chunks_mut(side * row)
+                .for_each(|g| reverse_chunks(g, row));
         }
     }
+}
+
+/// Reverses the order of `block`'s chunks of `len` values, in place, each
+/// chunk's own values kept in order.
+fn reverse_chunks(block: &mut [f32], len: usize) {
+    block.reverse();
+    block.chunks_mut(len).for_each(<[f32]>::reverse);
 }
 
 #[cfg(test)]
