@@ -72,6 +72,15 @@ pub struct RpnConfig {
 #[serde(deny_unknown_fields)]
 pub struct RoiConfig {
     pub iou_fg: f64,
+    /// RoIs sampled per training crop for the box, class and correlation
+    /// heads (at most `positive_fraction` of them positive). A dense crop
+    /// holds 40–120 parts, so 64 trained at most 32 of their boxes a step:
+    /// with 128 (session 29, at a cost within the step time's noise) the
+    /// wrench (192² crops) reached validation AP50 / AP75 0.458 / 0.191 at
+    /// 13000 steps against 0.436 / 0.173 and, tuned, test 0.633 / 0.327 /
+    /// 0.618 against 0.623 / 0.299 / 0.601; the L-connector (256²) led at
+    /// every validation (0.640 / 0.421 against 0.545 / 0.333 at 2000 steps)
+    /// and reached test 0.890 / 0.691 / 0.790 against 0.858 / 0.627 / 0.763.
     pub batch_per_image: usize,
     pub positive_fraction: f64,
     /// RoIAlign output side for the box/class/correlation head.
@@ -425,7 +434,7 @@ impl NetConfig {
             },
             roi: RoiConfig {
                 iou_fg: 0.5,
-                batch_per_image: 64,
+                batch_per_image: 128,
                 positive_fraction: 0.5,
                 box_pool: 7,
                 pool_canonical: 56.0,

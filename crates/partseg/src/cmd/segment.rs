@@ -57,12 +57,25 @@ pub struct Settings {
     /// The same as `--flips 1`.
     #[arg(long, conflicts_with = "flips")]
     pub no_flip: bool,
-    /// The views of the test-time flip, whatever the model's: 1 (the image
-    /// alone), 2 (and its mirror: `roi.flip_test`) or 4 (and the vertical
-    /// mirror and the half turn: `roi.flip_test_vertical` too; the network
-    /// takes about twice the time of 2).
-    #[arg(long, value_parser = ["1", "2", "4"])]
-    pub flips: Option<String>,
+    /// The views of the test-time flip, whatever the model's
+    /// (`roi.flip_test` and `roi.flip_test_vertical`); the network takes
+    /// about twice as long with 4 as with 2.
+    #[arg(long)]
+    pub flips: Option<Flips>,
+}
+
+/// How many views of an image the network averages at test time.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Flips {
+    /// The image alone.
+    #[value(name = "1")]
+    One,
+    /// The image and its mirror (across the vertical axis).
+    #[value(name = "2")]
+    Two,
+    /// The image, its two mirrors and its half turn.
+    #[value(name = "4")]
+    Four,
 }
 
 impl Settings {
@@ -84,14 +97,14 @@ impl Settings {
             model.info.config.roi.score_thresh = t;
         }
         let flips = if self.no_flip {
-            Some("1")
+            Some(Flips::One)
         } else {
-            self.flips.as_deref()
+            self.flips
         };
         if let Some(n) = flips {
             let roi = &mut model.info.config.roi;
-            roi.flip_test = n != "1";
-            roi.flip_test_vertical = n == "4";
+            roi.flip_test = n != Flips::One;
+            roi.flip_test_vertical = n == Flips::Four;
         }
         Ok((p, only(&model.info, &self.objects).context("--objects")?))
     }
