@@ -80,7 +80,10 @@ pub struct RoiConfig {
     /// 13000 steps against 0.436 / 0.173 and, tuned, test 0.633 / 0.327 /
     /// 0.618 against 0.623 / 0.299 / 0.601; the L-connector (256²) led at
     /// every validation up to 13000 steps (0.640 / 0.421 against 0.545 /
-    /// 0.333 at 2000) and reached test 0.890 / 0.691 / 0.790 against 0.858 / 0.627 / 0.763.
+    /// 0.333 at 2000) and reached test 0.890 / 0.691 / 0.790 against 0.858 /
+    /// 0.627 / 0.763. Session 30: the mixed six-object model led at all but
+    /// one validation (test 0.778 / 0.469 / 0.681 against 0.739 / 0.439 /
+    /// 0.659); the valve ran level at equal steps.
     pub batch_per_image: usize,
     pub positive_fraction: f64,
     /// RoIAlign output side for the box/class/correlation head.
