@@ -236,7 +236,10 @@ fn stalled_clients_hold_up_nobody_time_out_and_too_many_are_refused() {
         d.to_str().unwrap(),
     ]);
     let png = std::fs::read(d.join("images/000000.png")).unwrap();
-    let (_server, addr) = start(model, &[]);
+    // The stalled clients must outlive the test: with the default 30 s
+    // they could time out (and free their places) on a slow machine
+    // before the 32nd connection arrives.
+    let (_server, addr) = start(model, &["--timeout", "600"]);
 
     // One client stops halfway through its upload: health checks and
     // other images are still answered.
@@ -251,12 +254,19 @@ fn stalled_clients_hold_up_nobody_time_out_and_too_many_are_refused() {
     stalled.push(first);
     // The 32nd connection is this health check.
     wait_pending(&addr, 31);
-    stalled.push(stall(&addr));
-    // Health checks are answered until the server has taken the 32nd
-    // stalled connection (two connections may reach it in either order).
-    let busy = (0..600).find_map(|_| {
+    // A 32nd stalled connection fills the server: health checks are
+    // refused. A stall that arrives before the last health check's
+    // connection is counted closed is refused itself (the health check
+    // after it is answered); it is sent again.
+    let pause = || std::thread::sleep(std::time::Duration::from_millis(100));
+    let busy = (0..100).find_map(|_| {
+        pause();
+        stalled.push(stall(&addr));
+        pause();
         let (status, json) = request(&addr, "GET /health", b"");
-        std::thread::sleep(std::time::Duration::from_millis(100));
+        if status == 200 {
+            drop(stalled.pop());
+        }
         (status != 200).then_some((status, json))
     });
     let (status, json) = busy.expect("never busy");
