@@ -83,7 +83,10 @@ pub struct RoiConfig {
     /// 0.333 at 2000) and reached test 0.890 / 0.691 / 0.790 against 0.858 /
     /// 0.627 / 0.763. Session 30: the mixed six-object model led at all but
     /// one validation (test 0.778 / 0.469 / 0.681 against 0.739 / 0.439 /
-    /// 0.659); the valve ran level at equal steps.
+    /// 0.659); the valve ran level at equal steps. Session 31: the T-screw
+    /// led at every validation though it made 13707 steps in its hour
+    /// against 15038 (test 0.906 / 0.741 / 0.816 against 0.878 / 0.706 /
+    /// 0.797).
     pub batch_per_image: usize,
     pub positive_fraction: f64,
     /// RoIAlign output side for the box/class/correlation head.
