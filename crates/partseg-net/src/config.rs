@@ -86,7 +86,8 @@ pub struct RoiConfig {
     /// 0.659); the valve ran level at equal steps. Session 31: the T-screw
     /// led at every validation though it made 13707 steps in its hour
     /// against 15038 (test 0.906 / 0.741 / 0.816 against 0.878 / 0.706 /
-    /// 0.797).
+    /// 0.797); the tri-sleeve reached test 0.928 / 0.765 / 0.814 against
+    /// 0.918 / 0.750 / 0.807.
     pub batch_per_image: usize,
     pub positive_fraction: f64,
     /// RoIAlign output side for the box/class/correlation head.
