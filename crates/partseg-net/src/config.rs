@@ -74,20 +74,13 @@ pub struct RoiConfig {
     pub iou_fg: f64,
     /// RoIs sampled per training crop for the box, class and correlation
     /// heads (at most `positive_fraction` of them positive). A dense crop
-    /// holds 40–120 parts, so 64 trained at most 32 of their boxes a step:
-    /// with 128 (session 29, at a cost within the step time's noise) the
-    /// wrench (192² crops) reached validation AP50 / AP75 0.458 / 0.191 at
-    /// 13000 steps against 0.436 / 0.173 and, tuned, test 0.633 / 0.327 /
-    /// 0.618 against 0.623 / 0.299 / 0.601; the L-connector (256²) led at
-    /// every validation up to 13000 steps (0.640 / 0.421 against 0.545 /
-    /// 0.333 at 2000) and reached test 0.890 / 0.691 / 0.790 against 0.858 /
-    /// 0.627 / 0.763. Session 30: the mixed six-object model led at all but
-    /// one validation (test 0.778 / 0.469 / 0.681 against 0.739 / 0.439 /
-    /// 0.659); the valve ran level at equal steps. Session 31: the T-screw
-    /// led at every validation though it made 13707 steps in its hour
-    /// against 15038 (test 0.906 / 0.741 / 0.816 against 0.878 / 0.706 /
-    /// 0.797); the tri-sleeve reached test 0.928 / 0.765 / 0.814 against
-    /// 0.918 / 0.750 / 0.807.
+    /// holds 40–120 parts, so 64 trained at most 32 of their boxes a step.
+    /// With 128 (sessions 29–31, an hour each) the wrench, L-connector,
+    /// T-screw, tri-sleeve and mixed six-object models led their 64-RoI runs
+    /// at (nearly) every validation and gained on test, e.g. the
+    /// L-connector 0.890 / 0.691 / 0.790 against 0.858 / 0.627 / 0.763
+    /// AP50 / AP75 / mIoU; the valve ran level. docs/experiments.md has
+    /// each run.
     pub batch_per_image: usize,
     pub positive_fraction: f64,
     /// RoIAlign output side for the box/class/correlation head.
