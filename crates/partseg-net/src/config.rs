@@ -75,10 +75,10 @@ pub struct RoiConfig {
     /// RoIs sampled per training crop for the box, class and correlation
     /// heads (at most `positive_fraction` of them positive). A dense crop
     /// holds 40–120 parts, so 64 trained at most 32 of their boxes a step.
-    /// With 128 (sessions 29–31, an hour each) the wrench, L-connector,
-    /// T-screw, tri-sleeve and mixed six-object models led their 64-RoI runs
-    /// at (nearly) every validation and gained on test, e.g. the
-    /// L-connector 0.890 / 0.691 / 0.790 against 0.858 / 0.627 / 0.763
+    /// With 128 (sessions 29–32, an hour each) the wrench, L-connector,
+    /// T-screw, tri-sleeve, handle and mixed six-object models led their
+    /// 64-RoI runs at (nearly) every validation and gained on test, e.g.
+    /// the handle 0.845 / 0.636 / 0.777 against 0.808 / 0.602 / 0.755
     /// AP50 / AP75 / mIoU; the valve ran level. docs/experiments.md has
     /// each run.
     pub batch_per_image: usize,
