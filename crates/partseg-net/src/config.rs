@@ -79,8 +79,10 @@ pub struct RoiConfig {
     /// T-screw, tri-sleeve, handle and mixed six-object models led their
     /// 64-RoI runs at (nearly) every validation and gained on test, e.g.
     /// the handle 0.845 / 0.636 / 0.777 against 0.808 / 0.602 / 0.755
-    /// AP50 / AP75 / mIoU; the valve ran level. docs/experiments.md has
-    /// each run.
+    /// AP50 / AP75 / mIoU; the valve ran level. The wrench with 256
+    /// (session 32, 1.2× the time a step) gained again: 0.659 / 0.335 /
+    /// 0.625 against 0.633 / 0.327 / 0.618. docs/experiments.md has each
+    /// run.
     pub batch_per_image: usize,
     pub positive_fraction: f64,
     /// RoIAlign output side for the box/class/correlation head.
