@@ -81,8 +81,11 @@ pub struct RoiConfig {
     /// the handle 0.845 / 0.636 / 0.777 against 0.808 / 0.602 / 0.755
     /// AP50 / AP75 / mIoU; the valve ran level. The wrench with 256
     /// (session 32, 1.2× the time a step) gained again: 0.659 / 0.335 /
-    /// 0.625 against 0.633 / 0.327 / 0.618. docs/experiments.md has each
-    /// run.
+    /// 0.625 against 0.633 / 0.327 / 0.618, and so did the L-connector
+    /// (session 33, 1.17×, both tuned on the same 40 scenes): 0.906 /
+    /// 0.701 / 0.794 against 0.892 / 0.696 / 0.798. The mixed model's step
+    /// took 1.55× the time (its crops fill 128 positives), and its run was
+    /// behind by the clock at 3000 steps. docs/experiments.md has each run.
     pub batch_per_image: usize,
     pub positive_fraction: f64,
     /// RoIAlign output side for the box/class/correlation head.
