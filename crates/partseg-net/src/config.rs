@@ -84,8 +84,9 @@ pub struct RoiConfig {
     /// 0.625 against 0.633 / 0.327 / 0.618, and so did the L-connector
     /// (session 33, 1.17×, both tuned on the same 40 scenes): 0.906 /
     /// 0.701 / 0.794 against 0.892 / 0.696 / 0.798. The mixed model's step
-    /// took 1.55× the time (its crops fill 128 positives), and its run was
-    /// behind by the clock at 3000 steps. docs/experiments.md has each run.
+    /// took 1.55× the time (its crops fill 128 positives): 756 s in, it
+    /// had val AP50 0.408 where the 128-RoI run had 0.461, so it was
+    /// stopped. docs/experiments.md has each run.
     pub batch_per_image: usize,
     pub positive_fraction: f64,
     /// RoIAlign output side for the box/class/correlation head.
