@@ -83,7 +83,9 @@ pub struct RoiConfig {
     /// (session 32, 1.2× the time a step) gained again: 0.659 / 0.335 /
     /// 0.625 against 0.633 / 0.327 / 0.618, and so did the L-connector
     /// (session 33, 1.17×, both tuned on the same 40 scenes): 0.906 /
-    /// 0.701 / 0.794 against 0.892 / 0.696 / 0.798. The mixed model's step
+    /// 0.701 / 0.794 against 0.892 / 0.696 / 0.798, and the T-screw
+    /// (session 34, 1.2×): 0.906 / 0.770 / 0.824 against 0.899 / 0.740 /
+    /// 0.816. The mixed model's step
     /// took 1.55× the time (its crops fill 128 positives): 756 s in, it
     /// had val AP50 0.408 where the 128-RoI run had 0.461, so it was
     /// stopped. docs/experiments.md has each run.
