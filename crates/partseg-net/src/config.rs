@@ -85,10 +85,13 @@ pub struct RoiConfig {
     /// (session 33, 1.17×, both tuned on the same 40 scenes): 0.906 /
     /// 0.701 / 0.794 against 0.892 / 0.696 / 0.798, and the T-screw
     /// (session 34, 1.2×): 0.906 / 0.770 / 0.824 against 0.899 / 0.740 /
-    /// 0.816. The mixed model's step
-    /// took 1.55× the time (its crops fill 128 positives): 756 s in, it
-    /// had val AP50 0.408 where the 128-RoI run had 0.461, so it was
-    /// stopped. docs/experiments.md has each run.
+    /// 0.816, and the tri-sleeve (1.05×): 0.929 / 0.794 / 0.828 against
+    /// 0.919 / 0.776 / 0.818. The mixed model's step took 1.55× the time
+    /// (its crops fill 128 positives): 756 s in, it had val AP50 0.408
+    /// where the 128-RoI run had 0.461, so it was stopped. Training the
+    /// correlation head on only 64 of those positives saved just 7% of
+    /// it (session 34): most of that cost lies elsewhere, not yet found.
+    /// docs/experiments.md has each run.
     pub batch_per_image: usize,
     pub positive_fraction: f64,
     /// RoIAlign output side for the box/class/correlation head.
@@ -554,6 +557,7 @@ impl NetConfig {
             ("roi.fc_dim", r.fc_dim),
             ("roi.corr_grid", r.corr_grid),
             ("roi.batch_per_image", r.batch_per_image),
+            ("roi.mask_rois_per_image", r.mask_rois_per_image),
             ("rpn.batch_per_image", self.rpn.batch_per_image),
         ] {
             ensure!(v >= 1, "{name} must be at least 1");
@@ -644,6 +648,7 @@ mod tests {
             ("roi", "3", "roi=3"),
             ("roi.mask_pool", "-1", "roi.mask_pool=-1"),
             ("roi.mask_pool", "0", "at least 1"),
+            ("roi.mask_rois_per_image", "0", "at least 1"),
             ("roi.mask_up", "0", "roi.mask_up must be 1, 2 or 3"),
             ("roi.mask_up", "4", "roi.mask_up must be 1, 2 or 3"),
             (
