@@ -27,6 +27,10 @@ pub const FORMAT: &str = "partseg-model";
 /// with context features (version 1 had it inside the box head).
 pub const VERSION: u32 = 4;
 
+fn is_zero(v: &f64) -> bool {
+    *v == 0.0
+}
+
 /// The JSON side of a model.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct ModelInfo {
@@ -42,6 +46,13 @@ pub struct ModelInfo {
     pub class_parts: Vec<usize>,
     /// Training steps done.
     pub step: usize,
+    /// Wall-clock seconds of training so far, validations included, over
+    /// every run that made the model: a resumed run's `--minutes` and its
+    /// learning-rate schedule count them, as `--steps` counts the steps,
+    /// so a run cut short continues where it stood. 0 in models saved
+    /// before the field.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub train_seconds: f64,
     /// The validation set's class average at `step`, when training had one.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub val: Option<ClassMetrics>,
@@ -56,6 +67,7 @@ impl ModelInfo {
             classes,
             class_parts,
             step: 0,
+            train_seconds: 0.0,
             val: None,
         }
     }

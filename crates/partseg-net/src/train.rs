@@ -52,7 +52,8 @@ const FLUSH_EVERY: usize = 10;
 pub struct TrainOptions {
     /// Stop after this many steps in total (counting resumed ones) ...
     pub steps: usize,
-    /// ... or after this much wall time in this run, whichever is first.
+    /// ... or after this much wall time in total (counting a resumed
+    /// model's [`ModelInfo::train_seconds`]), whichever is first.
     pub time_limit: Option<Duration>,
     pub batch: usize,
     pub lr: f64,
@@ -94,6 +95,7 @@ pub struct StepReport {
     pub total: usize,
     pub losses: LossParts,
     pub lr: f64,
+    /// Training time so far, a resumed model's earlier runs included.
     pub elapsed: Duration,
 }
 
@@ -134,7 +136,7 @@ impl std::str::FromStr for Schedule {
     }
 }
 
-/// How far into the run `step` and `elapsed` are, in [0, 1]: by steps or
+/// How far into the training `step` and `elapsed` are, in [0, 1]: by steps or
 /// by the time limit, whichever is further — a run cut by `--minutes`
 /// still gets its low-rate phase.
 fn progress(o: &TrainOptions, step: usize, elapsed: Duration) -> f64 {
@@ -145,7 +147,7 @@ fn progress(o: &TrainOptions, step: usize, elapsed: Duration) -> f64 {
     by_steps.max(by_time).min(1.0)
 }
 
-/// The learning rate at `step`, `elapsed` into this run: warm-up, then
+/// The learning rate at `step`, `elapsed` into the training: warm-up, then
 /// the schedule.
 fn lr_at(o: &TrainOptions, step: usize, elapsed: Duration) -> f64 {
     let warm = ((step + 1) as f64 / o.warmup.max(1) as f64).min(1.0);
@@ -222,7 +224,8 @@ impl Trainer {
         })
     }
 
-    /// One optimisation step on `batch`, `elapsed` into this run.
+    /// One optimisation step on `batch`, `elapsed` into the training (all
+    /// runs of it).
     pub fn step(
         &mut self,
         batch: &[TrainImage],
@@ -263,27 +266,31 @@ impl Trainer {
         );
         let mut rng =
             rand_chacha::ChaCha8Rng::seed_from_u64(o.seed.wrapping_add(self.info.step as u64));
-        let t0 = Instant::now();
+        let (earlier, t0) = (
+            Duration::from_secs_f64(self.info.train_seconds),
+            Instant::now(),
+        );
+        let spent = || earlier + t0.elapsed();
         let mut saved = None;
-        while self.info.step < o.steps && o.time_limit.is_none_or(|l| t0.elapsed() < l) {
+        while self.info.step < o.steps && o.time_limit.is_none_or(|l| spent() < l) {
             let batch = rx
                 .recv()
                 .map_err(|_| anyhow::anyhow!("the data loader stopped"))?;
-            let (losses, lr) = self.step(&batch, t0.elapsed(), &mut rng);
+            let (losses, lr) = self.step(&batch, spent(), &mut rng);
             obs.step(&StepReport {
                 step: self.info.step,
                 total: o.steps,
                 losses,
                 lr,
-                elapsed: t0.elapsed(),
+                elapsed: spent(),
             });
             if o.val_every > 0 && self.info.step.is_multiple_of(o.val_every) {
-                self.checkpoint(val, out, obs)?;
+                self.checkpoint(val, out, obs, spent)?;
                 saved = Some(self.info.step);
             }
         }
         if saved != Some(self.info.step) {
-            self.checkpoint(val, out, obs)?;
+            self.checkpoint(val, out, obs, spent)?;
         }
         Ok(())
     }
@@ -295,16 +302,20 @@ impl Trainer {
     /// Why: validation AP50 on 12 scenes moves by a few points between
     /// checkpoints late in a run (0.545 at step 8000, 0.523 at the end of
     /// the 8822-step run), and a user wants the better one.
+    /// `spent` is the training's time so far, read after the validation.
     fn checkpoint(
         &mut self,
         val: Option<&ValSet>,
         out: &Path,
         obs: &mut dyn Observer,
+        spent: impl Fn() -> Duration,
     ) -> Result<()> {
         let Some(v) = val else {
+            self.info.train_seconds = spent().as_secs_f64();
             return self.save(out);
         };
         let s = validate(&self.net, &self.info, v)?;
+        self.info.train_seconds = spent().as_secs_f64();
         obs.validation(self.info.step, &s);
         self.info.val = Some(s.average);
         self.save(out)?;

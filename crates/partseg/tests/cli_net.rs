@@ -174,6 +174,26 @@ fn train_segment_resume_and_clear_errors() {
         (Some(want_step), want)
     );
     assert!(!model.join("best/optimizer.bin").exists());
+    // Resume continues the training time too: a time limit the model has
+    // already spent takes no step.
+    let secs = |v: &serde_json::Value| v["train_seconds"].as_f64().unwrap();
+    assert!(secs(&info) > secs(&first) && secs(&first) > 0.0);
+    ok(&[
+        &train[..],
+        &[
+            "--steps",
+            "50",
+            "--minutes",
+            "0.0001",
+            "--resume",
+            s(&model),
+            "--out",
+            s(&model),
+        ],
+    ]
+    .concat());
+    let info = read(&model.join("model.json"));
+    assert_eq!(info["step"], 5);
 
     let img = data.join("images/000000.png");
     let stdout = ok(&["segment", "--model", s(&model), s(&img), "--out", s(&out)]);

@@ -30,7 +30,9 @@ pub struct Args {
     /// Total training steps (a resumed model counts its earlier steps).
     #[arg(long, default_value_t = 6000)]
     pub steps: usize,
-    /// Stop after this many minutes of this run, even before --steps.
+    /// Stop after this many minutes of training, even before --steps (a
+    /// resumed model counts its earlier minutes, and the learning rate
+    /// goes on falling from where it stood).
     #[arg(long)]
     pub minutes: Option<f64>,
     /// Continue from this model folder (weights, optimizer state, step).
