@@ -144,21 +144,16 @@ fn train_segment_resume_and_clear_errors() {
         serde_json::json!([2]),
         "an L-connector has two parts"
     );
+    let resume = |flags: &[&str]| {
+        ok(&[
+            &train[..],
+            flags,
+            &["--resume", s(&model), "--out", s(&model)],
+        ]
+        .concat())
+    };
     // Resume continues the step count.
-    ok(&[
-        &train[..],
-        &[
-            "--steps",
-            "5",
-            "--val-every",
-            "0",
-            "--resume",
-            s(&model),
-            "--out",
-            s(&model),
-        ],
-    ]
-    .concat());
+    resume(&["--steps", "5", "--val-every", "0"]);
     let info = read(&model.join("model.json"));
     assert_eq!(info["step"], 5);
     // best/ holds the better of the two validated models (a tie keeps the first).
@@ -178,20 +173,7 @@ fn train_segment_resume_and_clear_errors() {
     // already spent takes no step.
     let secs = |v: &serde_json::Value| v["train_seconds"].as_f64().unwrap();
     assert!(secs(&info) > secs(&first) && secs(&first) > 0.0);
-    ok(&[
-        &train[..],
-        &[
-            "--steps",
-            "50",
-            "--minutes",
-            "0.0001",
-            "--resume",
-            s(&model),
-            "--out",
-            s(&model),
-        ],
-    ]
-    .concat());
+    resume(&["--steps", "50", "--minutes", "0.0001"]);
     let info = read(&model.join("model.json"));
     assert_eq!(info["step"], 5);
 
