@@ -27,6 +27,7 @@ pub const FORMAT: &str = "partseg-model";
 /// with context features (version 1 had it inside the box head).
 pub const VERSION: u32 = 4;
 
+/// For serde: a model that was never trained leaves `train_seconds` out.
 fn is_zero(v: &f64) -> bool {
     *v == 0.0
 }

@@ -90,7 +90,8 @@ pub struct RoiConfig {
     /// (its crops fill 128 positives): 756 s in, it had val AP50 0.408
     /// where the 128-RoI run had 0.461, so it was stopped. Training the
     /// correlation head on only 64 of those positives saved just 7% of
-    /// it (session 34): most of that cost lies elsewhere, not yet found.
+    /// it (session 34); a profile puts most of the rest in the loss's
+    /// forward pass, where the RoIs are pooled.
     /// docs/experiments.md has each run.
     pub batch_per_image: usize,
     pub positive_fraction: f64,
