@@ -91,7 +91,9 @@ pub struct RoiConfig {
     /// where the 128-RoI run had 0.461, so it was stopped. Training the
     /// correlation head on only 64 of those positives saved just 7% of
     /// it (session 34); a profile puts most of the rest in the loss's
-    /// forward pass, where the RoIs are pooled.
+    /// forward pass, where the RoIs are pooled. The handle's step took 2×
+    /// (four parts an object) and it was behind at 1000 steps, so it was
+    /// stopped too: 256 pays where a crop's positives stay few.
     /// docs/experiments.md has each run.
     pub batch_per_image: usize,
     pub positive_fraction: f64,
