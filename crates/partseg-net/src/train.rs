@@ -136,9 +136,9 @@ impl std::str::FromStr for Schedule {
     }
 }
 
-/// How far into the training `step` and `elapsed` are, in [0, 1]: by steps or
-/// by the time limit, whichever is further — a run cut by `--minutes`
-/// still gets its low-rate phase.
+/// How far into the training `step` and `elapsed` are, in [0, 1]: by
+/// steps or by the time limit, whichever is further — a run cut by
+/// `--minutes` still gets its low-rate phase.
 fn progress(o: &TrainOptions, step: usize, elapsed: Duration) -> f64 {
     let by_steps = step as f64 / o.steps.max(1) as f64;
     let by_time = o
@@ -266,10 +266,8 @@ impl Trainer {
         );
         let mut rng =
             rand_chacha::ChaCha8Rng::seed_from_u64(o.seed.wrapping_add(self.info.step as u64));
-        let (earlier, t0) = (
-            Duration::from_secs_f64(self.info.train_seconds),
-            Instant::now(),
-        );
+        let earlier = Duration::from_secs_f64(self.info.train_seconds);
+        let t0 = Instant::now();
         let spent = || earlier + t0.elapsed();
         let mut saved = None;
         while self.info.step < o.steps && o.time_limit.is_none_or(|l| spent() < l) {
@@ -301,8 +299,8 @@ impl Trainer {
     ///
     /// Why: validation AP50 on 12 scenes moves by a few points between
     /// checkpoints late in a run (0.545 at step 8000, 0.523 at the end of
-    /// the 8822-step run), and a user wants the better one.
-    /// `spent` is the training's time so far, read after the validation.
+    /// the 8822-step run), and a user wants the better one. `spent` is the
+    /// training's time so far, read after the validation.
     fn checkpoint(
         &mut self,
         val: Option<&ValSet>,
@@ -310,12 +308,13 @@ impl Trainer {
         obs: &mut dyn Observer,
         spent: impl Fn() -> Duration,
     ) -> Result<()> {
-        let Some(v) = val else {
-            self.info.train_seconds = spent().as_secs_f64();
+        let s = val
+            .map(|v| validate(&self.net, &self.info, v))
+            .transpose()?;
+        self.info.train_seconds = spent().as_secs_f64();
+        let Some(s) = s else {
             return self.save(out);
         };
-        let s = validate(&self.net, &self.info, v)?;
-        self.info.train_seconds = spent().as_secs_f64();
         obs.validation(self.info.step, &s);
         self.info.val = Some(s.average);
         self.save(out)?;
