@@ -33,6 +33,8 @@
 use burn::tensor::{Int, Tensor, TensorData};
 use rayon::prelude::*;
 
+mod flex;
+
 /// Pooling geometry: output `size × size` bins, `sampling` × `sampling`
 /// points per bin.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -44,8 +46,19 @@ pub struct RoiAlignRotated {
 impl RoiAlignRotated {
     /// Pools `boxes` (image pixels, `[cx, cy, w, h, angle°]`) from one
     /// image's feature map `features` of shape `[1, C, H, W]` whose cells
-    /// are `stride` pixels wide. Returns `[R, C, size, size]`.
+    /// are `stride` pixels wide. Returns `[R, C, size, size]`. On autodiff
+    /// flex (training on the CPU) this is one operation with a hand-written
+    /// gradient (`flex.rs`); elsewhere [`RoiAlignRotated::pool_tensor`].
     pub fn pool(&self, features: Tensor<4>, boxes: &[[f64; 5]], stride: f64) -> Tensor<4> {
+        match flex::pool(*self, &features, boxes, stride) {
+            Some(out) => out,
+            None => self.pool_tensor(features, boxes, stride),
+        }
+    }
+
+    /// [`RoiAlignRotated::pool`] from burn tensor ops, differentiable on
+    /// every backend.
+    pub fn pool_tensor(&self, features: Tensor<4>, boxes: &[[f64; 5]], stride: f64) -> Tensor<4> {
         let [_, c, h, w] = features.dims();
         let device = features.device();
         let p = self.size;
@@ -140,6 +153,17 @@ impl CpuMap {
             .convert::<f32>()
             .try_to_vec::<f32>()
             .expect("f32 features");
+        CpuMap { c, h, w, hwc }
+    }
+
+    /// A map from its `[C, H, W]` values, row-major.
+    pub fn from_chw(c: usize, h: usize, w: usize, chw: &[f32]) -> CpuMap {
+        let mut hwc = vec![0.0f32; c * h * w];
+        for (ch, plane) in chw.chunks_exact(h * w).enumerate() {
+            for (cell, &v) in plane.iter().enumerate() {
+                hwc[cell * c + ch] = v;
+            }
+        }
         CpuMap { c, h, w, hwc }
     }
 
