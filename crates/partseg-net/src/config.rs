@@ -93,8 +93,13 @@ pub struct RoiConfig {
     /// it (session 34); a profile puts most of the rest in the loss's
     /// forward pass, where the RoIs are pooled. The handle's step took 2×
     /// (four parts an object) and it was behind at 1000 steps, so it was
-    /// stopped too: 256 pays where a crop's positives stay few.
-    /// docs/experiments.md has each run.
+    /// stopped too: 256 pays where a crop's positives stay few. Since
+    /// session 35 training pools RoIs with a hand-written gradient, and a
+    /// step takes about 0.7× the time at 256. With it the mixed model at 256
+    /// led the shipped 128-RoI run by the clock for half an hour and
+    /// ended level (0.719 / 0.389 against 0.730 / 0.404, on a slower VM).
+    /// The valve at 256 was behind even at equal steps (one part an
+    /// object). docs/experiments.md has each run.
     pub batch_per_image: usize,
     pub positive_fraction: f64,
     /// RoIAlign output side for the box/class/correlation head.

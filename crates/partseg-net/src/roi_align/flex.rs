@@ -163,7 +163,6 @@ impl RoiAlignRotated {
 mod tests {
     use super::*;
     use crate::Device;
-    use rand::{Rng, SeedableRng};
 
     fn vals(t: Tensor<4>) -> Vec<f32> {
         t.into_data().convert::<f32>().try_to_vec::<f32>().unwrap()
@@ -174,27 +173,17 @@ mod tests {
     /// weighted sum of the output w.r.t. the map.
     #[test]
     fn flex_pooling_and_its_gradient_equal_the_tensor_ops() {
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
         let (c, h, w) = (19, 11, 14);
-        let v: Vec<f32> = (0..c * h * w).map(|_| rng.gen_range(-1.0..1.0)).collect();
-        let boxes: Vec<[f64; 5]> = (0..9)
-            .map(|_| {
-                [
-                    rng.gen_range(-15.0..70.0),
-                    rng.gen_range(-15.0..55.0),
-                    rng.gen_range(2.0..60.0),
-                    rng.gen_range(2.0..40.0),
-                    rng.gen_range(-180.0..180.0),
-                ]
-            })
-            .collect();
+        let (v, boxes) = crate::roi_align::tests::random_map_and_boxes(9, [c, h, w], 9);
         let op = RoiAlignRotated {
             size: 3,
             sampling: 2,
         };
         let d = Device::flex().autodiff();
         let n = boxes.len() * c * 9;
-        let weights: Vec<f32> = (0..n).map(|_| rng.gen_range(-1.0..1.0)).collect();
+        let weights: Vec<f32> = (0..n)
+            .map(|k| ((k * 7919) % 201) as f32 / 100.0 - 1.0)
+            .collect();
         let run = |fused: bool| {
             let f =
                 Tensor::<4>::from_data(TensorData::new(v.clone(), [1, c, h, w]), &d).require_grad();

@@ -1,6 +1,7 @@
-//! Rotated RoIAlign with detectron2's `ROIAlignRotated` semantics, built
-//! from burn tensor ops so that it is differentiable w.r.t. the features on
-//! every backend (no custom kernel).
+//! Rotated RoIAlign with detectron2's `ROIAlignRotated` semantics,
+//! differentiable w.r.t. the features: on autodiff flex (training on the
+//! CPU) as one operation with a hand-written gradient (`flex.rs`), on every
+//! other backend from burn tensor ops (no custom kernel).
 //!
 //! Semantics (detectron2 `layers/csrc/ROIAlignRotated`, always "aligned"):
 //! a box `(cx, cy, w, h, angle°)` in image pixels is scaled by `1/stride`
@@ -14,8 +15,8 @@
 //!
 //! Implementation: like detectron2's CPU kernel, the bilinear corners and
 //! weights of every sample point are precomputed on the CPU (boxes are
-//! constants: no gradient flows to them, as in detectron2); the pooling is
-//! then a single `select` of all corner cells from the channels-last
+//! constants: no gradient flows to them, as in detectron2). From tensor
+//! ops ([`RoiAlignRotated::pool_tensor`]) the pooling is then a single `select` of all corner cells from the channels-last
 //! `[H·W, C]` map and, per bin, a `[1, taps] × [taps, C]` product with the
 //! weights (which carry the 1/(s·s) of the bin mean and are 0 for points
 //! beyond the map). Its gradient is burn's scatter-add of `select`, on
@@ -343,15 +344,17 @@ mod tests {
         }
     }
 
-    #[test]
-    fn cpu_pooling_equals_tensor_pooling() {
+    /// Random values in [−1, 1) for a `[C, H, W]` map and `n` random boxes
+    /// for a stride of 4, some partly or wholly beyond the map.
+    pub(super) fn random_map_and_boxes(
+        seed: u64,
+        [c, h, w]: [usize; 3],
+        n: usize,
+    ) -> (Vec<f32>, Vec<[f64; 5]>) {
         use rand::{Rng, SeedableRng};
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
-        // Two full channel blocks and a part one.
-        let (c, h, w) = (2 * BLOCK + 5, 9, 13);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
         let v: Vec<f32> = (0..c * h * w).map(|_| rng.gen_range(-1.0..1.0)).collect();
-        let f = Tensor::<4>::from_data(TensorData::new(v, [1, c, h, w]), &device());
-        let boxes: Vec<[f64; 5]> = (0..6)
+        let boxes = (0..n)
             .map(|_| {
                 [
                     rng.gen_range(-10.0..60.0),
@@ -362,11 +365,20 @@ mod tests {
                 ]
             })
             .collect();
+        (v, boxes)
+    }
+
+    #[test]
+    fn cpu_pooling_equals_tensor_pooling() {
+        // Two full channel blocks and a part one.
+        let (c, h, w) = (2 * BLOCK + 5, 9, 13);
+        let (v, boxes) = random_map_and_boxes(5, [c, h, w], 6);
+        let f = Tensor::<4>::from_data(TensorData::new(v, [1, c, h, w]), &device());
         let op = RoiAlignRotated {
             size: 3,
             sampling: 2,
         };
-        let want = to_vec(op.pool(f.clone(), &boxes, 4.0));
+        let want = to_vec(op.pool_tensor(f.clone(), &boxes, 4.0));
         let got = op.pool_cpu(&CpuMap::new(&f), &boxes, 4.0);
         assert_eq!(got.len(), want.len());
         for (g, w) in got.iter().zip(&want) {
