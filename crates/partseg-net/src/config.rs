@@ -97,7 +97,9 @@ pub struct RoiConfig {
     /// session 35 training pools RoIs with a hand-written gradient, and a
     /// step takes about 0.7× the time at 256. With it the mixed model at 256
     /// led the shipped 128-RoI run by the clock for half an hour and
-    /// ended level (0.719 / 0.389 against 0.730 / 0.404, on a slower VM).
+    /// ended level (val 0.719 / 0.389 against 0.730 / 0.404, on a slower
+    /// VM; tuned, test 0.768 / 0.477 against 0.778 / 0.469, fresh 0.736 /
+    /// 0.457 against 0.718 / 0.445: not shipped).
     /// The valve at 256 was behind even at equal steps (one part an
     /// object). docs/experiments.md has each run.
     pub batch_per_image: usize,
