@@ -41,18 +41,19 @@ impl Backward<Flex, 1> for PoolBackward {
         let s = ops.state;
         unary::<Flex, _>(ops.parents, ops.node, grads, |grad| {
             let [c, h, w] = s.dims;
-            let g = floats(grad);
-            let d = s.op.pool_backward_cpu(&s.boxes, s.stride, [c, h, w], &g);
-            FlexTensor::from_data(TensorData::new(d, [1, c, h, w]))
+            let g = grad
+                .into_data()
+                .convert::<f32>()
+                .try_into_vec::<f32>()
+                .expect("f32 gradient");
+            let hwc = s.op.pool_backward_cpu(&s.boxes, s.stride, s.dims, &g);
+            // Channels first again, by the backend's tiled copy (as
+            // `CpuMap::new` lays them last).
+            FlexTensor::from_data(TensorData::new(hwc, [1, h, w, c]))
+                .permute(&[0, 3, 1, 2])
+                .to_contiguous()
         });
     }
-}
-
-fn floats(t: FlexTensor) -> Vec<f32> {
-    t.into_data()
-        .convert::<f32>()
-        .try_into_vec::<f32>()
-        .expect("f32 values")
 }
 
 /// [`RoiAlignRotated::pool`] when `features` lives on autodiff flex;
@@ -68,7 +69,7 @@ pub(super) fn pool(
         .try_into_primitive::<Autodiff<Flex>>()
         .ok()?;
     let [_, c, h, w] = features.dims();
-    let map = CpuMap::from_chw(c, h, w, &floats(ad.primitive().clone()));
+    let map = CpuMap::new(&features.clone().detach());
     let out = op.pool_cpu(&map, boxes, stride);
     let out = FlexTensor::from_data(TensorData::new(out, [boxes.len(), c, op.size, op.size]));
     let out = match PoolBackward
@@ -92,9 +93,9 @@ pub(super) fn pool(
 
 impl RoiAlignRotated {
     /// The gradient of [`RoiAlignRotated::pool_cpu`] w.r.t. the map:
-    /// `grad` is `[boxes, C, size, size]`, the result `[C, H, W]`. Each
-    /// thread adds its boxes' taps into a channels-last map of its own;
-    /// the maps are summed and laid channels first at the end.
+    /// `grad` is `[boxes, C, size, size]`, the result `[H, W, C]`
+    /// (channels last, as [`CpuMap`]). Each thread adds its boxes' taps
+    /// into a map of its own, and the maps are summed.
     fn pool_backward_cpu(
         &self,
         boxes: &[[f64; 5]],
@@ -105,7 +106,7 @@ impl RoiAlignRotated {
         let cells = self.size * self.size;
         let per_roi = c * cells;
         let chunk = boxes.len().div_ceil(rayon::current_num_threads()).max(1);
-        let hwc = boxes
+        boxes
             .par_chunks(chunk)
             .zip(grad.par_chunks(chunk * per_roi))
             .map(|(b, g)| self.backward_chunk(b, g, stride, [c, h, w]))
@@ -113,14 +114,7 @@ impl RoiAlignRotated {
                 a.iter_mut().zip(&b).for_each(|(a, b)| *a += b);
                 a
             })
-            .unwrap_or_else(|| vec![0.0; h * w * c]);
-        let mut chw = vec![0.0f32; c * h * w];
-        for (cell, v) in hwc.chunks_exact(c).enumerate() {
-            for (ch, &v) in v.iter().enumerate() {
-                chw[ch * h * w + cell] = v;
-            }
-        }
-        chw
+            .unwrap_or_else(|| vec![0.0; h * w * c])
     }
 
     /// [`RoiAlignRotated::pool_backward_cpu`] of some boxes, channels last.

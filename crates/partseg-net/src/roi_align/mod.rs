@@ -16,8 +16,9 @@
 //! Implementation: like detectron2's CPU kernel, the bilinear corners and
 //! weights of every sample point are precomputed on the CPU (boxes are
 //! constants: no gradient flows to them, as in detectron2). From tensor
-//! ops ([`RoiAlignRotated::pool_tensor`]) the pooling is then a single `select` of all corner cells from the channels-last
-//! `[H·W, C]` map and, per bin, a `[1, taps] × [taps, C]` product with the
+//! ops ([`RoiAlignRotated::pool_tensor`]) the pooling is then a single
+//! `select` of all corner cells from the channels-last `[H·W, C]` map
+//! and, per bin, a `[1, taps] × [taps, C]` product with the
 //! weights (which carry the 1/(s·s) of the bin mean and are 0 for points
 //! beyond the map). Its gradient is burn's scatter-add of `select`, on
 //! every backend, with none of the index arithmetic that a generic
@@ -154,17 +155,6 @@ impl CpuMap {
             .convert::<f32>()
             .try_to_vec::<f32>()
             .expect("f32 features");
-        CpuMap { c, h, w, hwc }
-    }
-
-    /// A map from its `[C, H, W]` values, row-major.
-    pub fn from_chw(c: usize, h: usize, w: usize, chw: &[f32]) -> CpuMap {
-        let mut hwc = vec![0.0f32; c * h * w];
-        for (ch, plane) in chw.chunks_exact(h * w).enumerate() {
-            for (cell, &v) in plane.iter().enumerate() {
-                hwc[cell * c + ch] = v;
-            }
-        }
         CpuMap { c, h, w, hwc }
     }
 
