@@ -64,6 +64,10 @@ pub struct TrainOptions {
     pub seed: u64,
     /// Validate (and checkpoint) every this many steps; 0 = only at the end.
     pub val_every: usize,
+    /// Save and return [`Outcome::Paused`] once this process has trained
+    /// this long (after at least one step), so that the caller can go on
+    /// in a fresh process with [`Trainer::resume`].
+    pub pause_after: Option<Duration>,
 }
 
 impl Default for TrainOptions {
@@ -79,8 +83,19 @@ impl Default for TrainOptions {
             schedule: Schedule::Linear,
             seed: 0,
             val_every: 500,
+            pause_after: None,
         }
     }
+}
+
+/// How [`Trainer::run`] ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Outcome {
+    /// At `steps` or the time limit, validated and saved.
+    Finished,
+    /// At [`TrainOptions::pause_after`], saved (not validated) for a
+    /// resume.
+    Paused,
 }
 
 /// A validation set: ground truth and its images.
@@ -133,6 +148,15 @@ impl std::str::FromStr for Schedule {
             "linear" => Ok(Schedule::Linear),
             _ => Err(format!("unknown schedule {s:?} (step or linear)")),
         }
+    }
+}
+
+impl std::fmt::Display for Schedule {
+    fn fmt(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+        f.write_str(match self {
+            Schedule::Step => "step",
+            Schedule::Linear => "linear",
+        })
     }
 }
 
@@ -248,14 +272,16 @@ impl Trainer {
     }
 
     /// Runs until `opts.steps` or the time limit; validates and saves every
-    /// `val_every` steps and at the end.
+    /// `val_every` steps and at the end. Or until `opts.pause_after`: then
+    /// it saves without validating, and the model folder holds no
+    /// validation figures until the next validation.
     pub fn run(
         &mut self,
         set: &TrainSet,
         val: Option<&ValSet>,
         out: &Path,
         obs: &mut dyn Observer,
-    ) -> Result<()> {
+    ) -> Result<Outcome> {
         let scenes: Arc<Vec<Scene>> = Arc::new(set.scenes.clone());
         let o = self.opts.clone();
         let rx = batches(
@@ -269,8 +295,9 @@ impl Trainer {
         let earlier = Duration::from_secs_f64(self.info.train_seconds);
         let t0 = Instant::now();
         let spent = || earlier + t0.elapsed();
+        let finished = |step: usize| step >= o.steps || o.time_limit.is_some_and(|l| spent() >= l);
         let mut saved = None;
-        while self.info.step < o.steps && o.time_limit.is_none_or(|l| spent() < l) {
+        while !finished(self.info.step) {
             let batch = rx
                 .recv()
                 .map_err(|_| anyhow::anyhow!("the data loader stopped"))?;
@@ -286,11 +313,19 @@ impl Trainer {
                 self.checkpoint(val, out, obs, spent)?;
                 saved = Some(self.info.step);
             }
+            if !finished(self.info.step) && o.pause_after.is_some_and(|p| t0.elapsed() >= p) {
+                if saved != Some(self.info.step) {
+                    self.info.train_seconds = spent().as_secs_f64();
+                    self.info.val = None;
+                    self.save(out)?;
+                }
+                return Ok(Outcome::Paused);
+            }
         }
         if saved != Some(self.info.step) {
             self.checkpoint(val, out, obs, spent)?;
         }
-        Ok(())
+        Ok(Outcome::Finished)
     }
 
     /// Validates (when there is a set), saves `out`, and also `out/best`

@@ -22,10 +22,10 @@ use partseg_net::data::{augment, gt_part, Scene, TrainSet};
 use partseg_net::detector::{detect, normalise, train_loss};
 use partseg_net::model::PartNet;
 use partseg_net::train::{
-    batch_gradients, validate, Observer, StepReport, TrainOptions, Trainer, ValSet,
+    batch_gradients, validate, Observer, Outcome, StepReport, TrainOptions, Trainer, ValSet,
 };
 use rand::{Rng, SeedableRng};
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 const W: u32 = 128;
 const H: u32 = 128;
@@ -241,15 +241,18 @@ fn a_fine_mask_head_trains_and_round_trips() {
     net.visit(&mut missing);
     assert_eq!(missing.1, 0, "of {} parameters", missing.2);
 
+    // A pause (here at once, so after the one step a pause waits for)
+    // saves a model that resumes to the end of the run.
     let info = ModelInfo::new(cfg, vec![category()], vec![2]);
     let opts = TrainOptions {
         steps: 20,
         time_limit: None,
         warmup: 5,
         val_every: 0,
+        pause_after: Some(Duration::ZERO),
         ..TrainOptions::default()
     };
-    let mut tr = Trainer::new(info, opts, &device);
+    let mut tr = Trainer::new(info, opts.clone(), &device);
     let set = TrainSet {
         scenes: vec![sc.clone()],
         classes: vec![category()],
@@ -257,7 +260,16 @@ fn a_fine_mask_head_trains_and_round_trips() {
     };
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("model");
-    tr.run(&set, None, &out, &mut Log(Vec::new())).unwrap();
+    let paused = tr.run(&set, None, &out, &mut Log(Vec::new())).unwrap();
+    assert_eq!((paused, tr.info.step), (Outcome::Paused, 1));
+    assert_loads_back_identical(&tr, &out, &sc);
+    let whole = TrainOptions {
+        pause_after: None,
+        ..opts
+    };
+    let mut tr = Trainer::resume(&out, whole, &device).unwrap();
+    let finished = tr.run(&set, None, &out, &mut Log(Vec::new())).unwrap();
+    assert_eq!((finished, tr.info.step), (Outcome::Finished, 20));
     assert_loads_back_identical(&tr, &out, &sc);
 
     // model.json edited to describe another head, or a setting this

@@ -86,6 +86,7 @@ fn train_segment_resume_and_clear_errors() {
         ("--minutes", "0"),
         ("--lr", "0"),
         ("--lr", "NaN"),
+        ("--restart-every", "NaN"),
         ("--crop", "100"),
         ("--set", "roi.mask_pol=3"),
         ("--set", "roi.mask_pool"),
@@ -176,6 +177,27 @@ fn train_segment_resume_and_clear_errors() {
     resume(&["--steps", "50", "--minutes", "0.0001"]);
     let info = read(&model.join("model.json"));
     assert_eq!(info["step"], 5);
+    // --restart-every saves and goes on in a fresh process; here after
+    // every step (a pause waits for one), so 5 → 8 takes three processes.
+    let log = resume(&[
+        "--steps",
+        "8",
+        "--val-every",
+        "0",
+        "--restart-every",
+        "0.000001",
+    ]);
+    assert_eq!(
+        log.matches("going on in a fresh process").count(),
+        2,
+        "{log}"
+    );
+    for from in [5, 6, 7] {
+        assert!(log.contains(&format!("from step {from} ")), "{log}");
+    }
+    let info = read(&model.join("model.json"));
+    assert_eq!(info["step"], 8);
+    assert!(info["val"]["AP50"].is_number(), "validated at the end");
 
     let img = data.join("images/000000.png");
     let stdout = ok(&["segment", "--model", s(&model), s(&img), "--out", s(&out)]);

@@ -2,18 +2,22 @@
 //! (see `partseg_net::train`), with a progress bar showing the losses and
 //! the ETA, validation AP on `--val`, and a model folder written at every
 //! validation and at the end (`--resume` continues it), with the best
-//! model by validation AP50 in its `best/` folder.
+//! model by validation AP50 in its `best/` folder. Every
+//! `--restart-every` minutes it goes on in a fresh process.
 
-use anyhow::{bail, Result};
+use anyhow::{anyhow, bail, Result};
 use indicatif::{ProgressBar, ProgressStyle};
 use partseg_core::eval::Summary;
 use partseg_net::checkpoint::{load_info, ModelInfo};
 use partseg_net::config::NetConfig;
 use partseg_net::data::load_train_set;
 use partseg_net::train::{
-    load_val_set, Observer, Schedule, StepReport, TrainOptions, Trainer, BEST,
+    load_val_set, Observer, Outcome, Schedule, StepReport, TrainOptions, Trainer, BEST,
 };
-use std::path::PathBuf;
+use std::ffi::OsString;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::process::Command;
 use std::time::Duration;
 
 #[derive(clap::Args, Debug)]
@@ -62,6 +66,14 @@ pub struct Args {
     pub set: Vec<String>,
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    /// Save and go on in a fresh process (this program again, resuming
+    /// --out with the same flags) after every this many minutes of
+    /// training; 0: never. Why: on some VMs a training process ran ever
+    /// slower as it aged (1.6× the time per step after 50 minutes) while
+    /// a fresh process resumed from its model ran at full speed
+    /// (docs/experiments.md, sessions 36 and 37).
+    #[arg(long, default_value_t = 20.0)]
+    pub restart_every: f64,
     /// Output model folder.
     #[arg(long)]
     pub out: PathBuf,
@@ -113,6 +125,14 @@ impl Observer for Progress {
 }
 
 pub fn run(args: Args) -> Result<()> {
+    match train(&args)? {
+        Outcome::Finished => Ok(()),
+        Outcome::Paused => go_on(&args),
+    }
+}
+
+/// Trains until the run's end, or until `--restart-every` pauses it.
+fn train(args: &Args) -> Result<Outcome> {
     if args.batch == 0 {
         bail!("--batch must be at least 1");
     }
@@ -126,6 +146,12 @@ pub fn run(args: Args) -> Result<()> {
         if !(m.is_finite() && m > 0.0) {
             bail!("--minutes must be a positive number, not {m}");
         }
+    }
+    if !(args.restart_every.is_finite() && args.restart_every >= 0.0) {
+        bail!(
+            "--restart-every must be a number of minutes (0: never), not {}",
+            args.restart_every
+        );
     }
     if args.resume.is_some() && !args.set.is_empty() {
         bail!("--set changes a new model's settings; a resumed model keeps its own");
@@ -143,6 +169,8 @@ pub fn run(args: Args) -> Result<()> {
         schedule: args.schedule,
         val_every: args.val_every,
         seed: args.seed,
+        pause_after: (args.restart_every > 0.0)
+            .then(|| Duration::from_secs_f64(args.restart_every * 60.0)),
         ..TrainOptions::default()
     };
     let device = partseg_net::device();
@@ -177,8 +205,12 @@ pub fn run(args: Args) -> Result<()> {
             )
         }
     };
+    let from = match trainer.info.step {
+        0 => String::new(),
+        n => format!(" from step {n}"),
+    };
     println!(
-        "training {} preset ({} parameters) on {} images, {} classes, up to {} parts per object",
+        "training {} preset ({} parameters){from} on {} images, {} classes, up to {} parts per object",
         trainer.info.config.preset,
         trainer.net.size(),
         set.scenes.len(),
@@ -194,7 +226,16 @@ pub fn run(args: Args) -> Result<()> {
     bar.set_position(trainer.info.step as u64);
     bar.reset_eta();
     let mut obs = Progress { bar };
-    trainer.run(&set, val.as_ref(), &args.out, &mut obs)?;
+    if trainer.run(&set, val.as_ref(), &args.out, &mut obs)? == Outcome::Paused {
+        obs.bar.abandon();
+        println!(
+            "step {}: saved {}; going on in a fresh process (--restart-every {})",
+            trainer.info.step,
+            args.out.display(),
+            args.restart_every
+        );
+        return Ok(Outcome::Paused);
+    }
     obs.bar.finish();
     println!("wrote {} (step {})", args.out.display(), trainer.info.step);
     let best = args.out.join(BEST);
@@ -208,5 +249,98 @@ pub fn run(args: Args) -> Result<()> {
             best.display()
         );
     }
-    Ok(())
+    Ok(Outcome::Finished)
+}
+
+/// Replaces this process with a fresh one that resumes `--out` with the
+/// run's flags (elsewhere than on Unix: runs it and exits with its status).
+fn go_on(args: &Args) -> Result<()> {
+    let mut cmd = Command::new(this_program()?);
+    cmd.args(continuation(args));
+    std::io::stdout().flush()?;
+    #[cfg(unix)]
+    let e = {
+        use std::os::unix::process::CommandExt;
+        if let Some(arg0) = std::env::args_os().next() {
+            cmd.arg0(arg0);
+        }
+        cmd.exec()
+    };
+    #[cfg(not(unix))]
+    let e = match cmd.status() {
+        Ok(status) => std::process::exit(status.code().unwrap_or(1)),
+        Err(e) => e,
+    };
+    Err(anyhow!(
+        "could not start a fresh process ({e}); `partseg train --resume {}` goes on from the saved model",
+        args.out.display()
+    ))
+}
+
+/// This program's file. On Linux through /proc, which runs the same
+/// program even after a rebuild has replaced the file.
+fn this_program() -> Result<PathBuf> {
+    let proc = Path::new("/proc/self/exe");
+    if cfg!(target_os = "linux") && proc.exists() {
+        return Ok(proc.to_path_buf());
+    }
+    Ok(std::env::current_exe()?)
+}
+
+/// The arguments that go on with this run from its saved `--out`: all its
+/// flags but those only a new model reads (--preset, --crop, --set).
+fn continuation(a: &Args) -> Vec<OsString> {
+    let mut v: Vec<OsString> = vec!["train".into(), "--data".into(), a.data.clone().into()];
+    let mut flag = |name: &str, value: OsString| v.extend([name.into(), value]);
+    if let Some(val) = &a.val {
+        flag("--val", val.clone().into());
+    }
+    if let Some(m) = a.minutes {
+        flag("--minutes", m.to_string().into());
+    }
+    flag("--steps", a.steps.to_string().into());
+    flag("--batch", a.batch.to_string().into());
+    flag("--lr", a.lr.to_string().into());
+    flag("--schedule", a.schedule.to_string().into());
+    flag("--val-every", a.val_every.to_string().into());
+    flag("--seed", a.seed.to_string().into());
+    flag("--restart-every", a.restart_every.to_string().into());
+    flag("--resume", a.out.clone().into());
+    flag("--out", a.out.clone().into());
+    v
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[derive(Parser)]
+    struct Cli {
+        #[command(flatten)]
+        args: Args,
+    }
+
+    fn parse<I: IntoIterator<Item = OsString>>(argv: I) -> Args {
+        let argv = std::iter::once(OsString::from("partseg")).chain(argv);
+        Cli::try_parse_from(argv).unwrap().args
+    }
+
+    #[test]
+    fn the_continuation_keeps_every_flag_but_a_new_models_and_resumes_out() {
+        let argv = "--data d --val v --preset tiny --steps 7 --minutes 1.5 --batch 3 \
+                    --lr 0.0015 --schedule step --val-every 4 --crop 96 --set roi.nms=0.6 \
+                    --seed 9 --restart-every 0.25 --resume old --out new";
+        let a = parse(argv.split_whitespace().map(OsString::from));
+        let cont = continuation(&a);
+        assert_eq!(cont[0], "train");
+        let mut back = parse(cont.into_iter().skip(1));
+        assert_eq!(back.resume.as_deref(), Some(Path::new("new")));
+        assert_eq!((back.crop, back.set.len()), (None, 0));
+        back.resume = a.resume.clone();
+        back.preset = a.preset.clone();
+        back.crop = a.crop;
+        back.set = a.set.clone();
+        assert_eq!(format!("{back:?}"), format!("{a:?}"));
+    }
 }
