@@ -68,11 +68,13 @@ pub struct Args {
     pub seed: u64,
     /// Save and go on in a fresh process (this program again, resuming
     /// --out with the same flags) after every this many minutes of
-    /// training; 0: never. Why: on some VMs a training process ran ever
-    /// slower as it aged (1.6× the time per step after 50 minutes) while
-    /// a fresh process resumed from its model ran at full speed
-    /// (docs/experiments.md, sessions 36 and 37).
-    #[arg(long, default_value_t = 20.0)]
+    /// training; 0: never. Why: on some VMs a training process runs ever
+    /// slower as it ages while a fresh one resumed from its model runs at
+    /// full speed. On this project's VM a process took 1.3× a fresh
+    /// one's time per step after 2 minutes and 1.7× after 10; with a
+    /// restart every minute, 6 minutes of steps held a fresh process's
+    /// speed, each restart costing 2.5 s (docs/experiments.md, session 38).
+    #[arg(long, default_value_t = 2.0)]
     pub restart_every: f64,
     /// Output model folder.
     #[arg(long)]
