@@ -70,8 +70,8 @@ pub struct Args {
     /// --out with the same flags) after every this many minutes of
     /// training; 0: never. Why: on some VMs a training process runs ever
     /// slower as it ages while a fresh one resumed from its model runs at
-    /// full speed. On this project's VM a process took 1.3× a fresh
-    /// one's time per step after 2 minutes and 1.7× after 10; with a
+    /// full speed. On this project's VM a process took 1.1× a fresh
+    /// one's time per step after 2 minutes and 1.8× after 10; with a
     /// restart every minute, 6 minutes of steps held a fresh process's
     /// speed, each restart costing 2.5 s (docs/experiments.md, session 38).
     #[arg(long, default_value_t = 2.0)]
