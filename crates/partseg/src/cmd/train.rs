@@ -73,7 +73,7 @@ pub struct Args {
     /// full speed. On this project's VM a process took 1.1× a fresh
     /// one's time per step after 2 minutes and 1.8× after 10; with a
     /// restart every minute, 6 minutes of steps held a fresh process's
-    /// speed, each restart costing 2.5 s (docs/experiments.md, session 38).
+    /// speed, each restart costing 2.5–4 s (docs/experiments.md, session 38).
     #[arg(long, default_value_t = 2.0)]
     pub restart_every: f64,
     /// Output model folder.
