@@ -142,12 +142,13 @@ pub enum Schedule {
 
 impl std::str::FromStr for Schedule {
     type Err = String;
+    /// The names are [`Display`](std::fmt::Display)'s, so that `train`'s
+    /// continuation writes a schedule back as it was given.
     fn from_str(s: &str) -> std::result::Result<Schedule, String> {
-        match s {
-            "step" => Ok(Schedule::Step),
-            "linear" => Ok(Schedule::Linear),
-            _ => Err(format!("unknown schedule {s:?} (step or linear)")),
-        }
+        [Schedule::Step, Schedule::Linear]
+            .into_iter()
+            .find(|k| k.to_string() == s)
+            .ok_or_else(|| format!("unknown schedule {s:?} (step or linear)"))
     }
 }
 
