@@ -140,15 +140,23 @@ pub enum Schedule {
     Linear,
 }
 
+impl Schedule {
+    /// Every schedule, in the order the error message names them.
+    const ALL: [Schedule; 2] = [Schedule::Step, Schedule::Linear];
+}
+
 impl std::str::FromStr for Schedule {
     type Err = String;
     /// The names are [`Display`](std::fmt::Display)'s, so that `train`'s
     /// continuation writes a schedule back as it was given.
     fn from_str(s: &str) -> std::result::Result<Schedule, String> {
-        [Schedule::Step, Schedule::Linear]
+        Schedule::ALL
             .into_iter()
             .find(|k| k.to_string() == s)
-            .ok_or_else(|| format!("unknown schedule {s:?} (step or linear)"))
+            .ok_or_else(|| {
+                let names: Vec<String> = Schedule::ALL.iter().map(|k| k.to_string()).collect();
+                format!("unknown schedule {s:?} ({})", names.join(" or "))
+            })
     }
 }
 
@@ -428,6 +436,17 @@ pub fn load_val_set(dir: &Path) -> Result<ValSet> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn schedule_names_parse_back_and_unknown_ones_are_refused() {
+        for k in Schedule::ALL {
+            assert_eq!(k.to_string().parse::<Schedule>(), Ok(k));
+        }
+        assert_eq!(
+            "cosine".parse::<Schedule>(),
+            Err("unknown schedule \"cosine\" (step or linear)".to_string())
+        );
+    }
 
     #[test]
     fn step_schedule_warms_up_then_decays_by_steps_or_time() {
