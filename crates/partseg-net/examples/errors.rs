@@ -2,7 +2,8 @@
 //! regions aside) of a `partseg segment` result, its best-IoU detection,
 //! bucketed by IoU; for the near misses (0.5 ≤ IoU < 0.75), where the wrong pixels
 //! lie — within 2 px of the true boundary, on another object, or on the
-//! background. `cargo run --release -p partseg-net --example errors -- DATA
+//! background; and the misses (IoU < 0.5) by the instance's visible fraction,
+//! to tell the heavily occluded ones from the rest. `cargo run --release -p partseg-net --example errors -- DATA
 //! RESULTS.json`.
 
 use partseg_core::coco::{load_results, DatasetDir, ResultResolver, Segmentation};
@@ -30,28 +31,34 @@ fn main() -> anyhow::Result<()> {
     // another object, extra on background], pixels of the near misses.
     let mut px = [0u64; 5];
     let mut gt_px = 0u64;
+    // [misses, hits] at IoU 0.5 per band of VISIBLE_BANDS.
+    let mut by_visible = [[0usize; 2]; VISIBLE_BANDS.len()];
     for info in &ds.coco.images {
-        let gts: Vec<Mask> = ds
+        let gts: Vec<(Mask, Option<f64>)> = ds
             .coco
             .annotations
             .iter()
             .filter(|a| a.image_id == info.id && a.iscrowd == 0)
             .filter_map(|a| match &a.segmentation {
-                Segmentation::Rle(r) => json_to_mask(r).ok(),
+                Segmentation::Rle(r) => json_to_mask(r).ok().map(|m| (m, a.visible_fraction)),
                 _ => None,
             })
             .collect();
         let dets = dets.get(&info.id).map_or(&[][..], |d| &d[..]);
         let all = gts
             .iter()
-            .fold(Mask::empty(info.width, info.height), |a, g| a.or(g));
-        for g in &gts {
+            .fold(Mask::empty(info.width, info.height), |a, g| a.or(&g.0));
+        for (g, visible) in &gts {
             let best = dets
                 .iter()
                 .map(|d| (g.iou(d), d))
                 .max_by(|a, b| a.0.total_cmp(&b.0));
             let iou = best.map_or(0.0, |b| b.0);
             buckets[(iou >= 0.25) as usize + (iou >= 0.5) as usize + (iou >= 0.75) as usize] += 1;
+            if let Some(v) = visible {
+                let band = VISIBLE_BANDS.iter().filter(|&&b| *v >= b).count() - 1;
+                by_visible[band][(iou >= 0.5) as usize] += 1;
+            }
             let Some((_, d)) = best.filter(|_| (0.5..0.75).contains(&iou)) else {
                 continue;
             };
@@ -85,5 +92,19 @@ fn main() -> anyhow::Result<()> {
         f(px[3]),
         f(px[4])
     );
+    for (i, [miss, hit]) in by_visible.iter().enumerate() {
+        let hi = VISIBLE_BANDS
+            .get(i + 1)
+            .map_or("1".into(), |b| b.to_string());
+        println!(
+            "visible {}-{hi}: {miss} of {} without a detection at IoU 0.5",
+            VISIBLE_BANDS[i],
+            miss + hit
+        );
+    }
     Ok(())
 }
+
+/// Lower edges of the visible-fraction bands (synth marks instances under
+/// 0.15 visible as crowd).
+const VISIBLE_BANDS: [f64; 5] = [0.0, 0.3, 0.5, 0.7, 0.9];
