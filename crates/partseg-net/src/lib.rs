@@ -53,6 +53,15 @@ pub fn device() -> Device {
     Device::default()
 }
 
+/// Sets up the process for the network's arithmetic; call it first thing
+/// in a program that trains or segments: freed memory is kept for reuse
+/// ([`keep_freed_memory`]) and subnormal floats count as zero on every
+/// thread ([`flush_subnormals_everywhere`]).
+pub fn set_up_process() {
+    keep_freed_memory();
+    flush_subnormals_everywhere();
+}
+
 /// Makes glibc's allocator keep freed memory for reuse instead of handing
 /// every large block back to the kernel; call it first thing in a program
 /// that trains or segments.
@@ -64,12 +73,43 @@ pub fn device() -> Device {
 /// of system time instead of 1.2–1.8 s, and `segment` of 12 scenes 0.13 s
 /// instead of 0.41 s (same results). Elsewhere (other C libraries, other
 /// systems) it does nothing.
-pub fn keep_freed_memory() {
+fn keep_freed_memory() {
     #[cfg(all(target_os = "linux", target_env = "gnu"))]
     // SAFETY: mallopt takes the allocator's locks and only changes its
     // parameters; no memory is handed out or taken back by it.
     unsafe {
         libc::mallopt(libc::M_MMAP_THRESHOLD, 1 << 30);
         libc::mallopt(libc::M_TRIM_THRESHOLD, i32::MAX);
+    }
+}
+
+/// Sets the flush-to-zero and denormals-are-zero bits of MXCSR (x86-64's
+/// SSE/AVX control register) on the calling thread and on every thread of
+/// rayon's global pool, where burn-flex and gemm compute; threads spawned
+/// later from these inherit the register. Elsewhere it does nothing.
+///
+/// Why: as a run trains, more of its gradients and Adam moments fall under
+/// f32's smallest normal (1.2e-38), and on Intel CPUs every operation on
+/// such a number takes a slow microcode path. 100 valve steps resumed from
+/// a 5918-step checkpoint took 38–41 s with subnormals, 25–27 s flushed
+/// (four runs in turn on a Xeon; a fresh valve run's first steps take 20
+/// s), which is most of the slowdown sessions 36–39 saw late in every run.
+/// Results change only in values under 1.2e-38, which GroupNorm, Adam's
+/// epsilon (1e-8) and the sums they join make moot.
+pub fn flush_subnormals_everywhere() {
+    flush_subnormals_on_this_thread();
+    rayon::broadcast(|_| flush_subnormals_on_this_thread());
+}
+
+fn flush_subnormals_on_this_thread() {
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: stmxcsr and ldmxcsr read and write the thread's own SSE control
+    // register through a local u32; setting FTZ (bit 15) and DAZ (bit 6)
+    // changes only how subnormal floats round, never memory or control flow.
+    unsafe {
+        let mut csr = 0u32;
+        std::arch::asm!("stmxcsr [{}]", in(reg) &mut csr, options(nostack, preserves_flags));
+        csr |= 0x8040;
+        std::arch::asm!("ldmxcsr [{}]", in(reg) &csr, options(nostack, preserves_flags));
     }
 }

@@ -46,7 +46,7 @@ fn main() {
     unsafe {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
-    partseg_net::keep_freed_memory();
+    partseg_net::set_up_process();
     let cli = match Cli::try_parse() {
         Ok(cli) => cli,
         // `--help`, `--version`: printed as clap prints them.
