@@ -23,7 +23,7 @@ fn median(mut v: Vec<f64>) -> f64 {
 }
 
 fn main() -> anyhow::Result<()> {
-    partseg_net::set_up_process();
+    partseg_net::keep_freed_memory();
     let model_dir = std::env::args()
         .skip(1)
         .find(|a| !a.starts_with("--"))

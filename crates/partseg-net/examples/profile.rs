@@ -14,7 +14,8 @@ use partseg_net::Device;
 use rand::SeedableRng;
 
 fn main() -> anyhow::Result<()> {
-    partseg_net::set_up_process();
+    partseg_net::keep_freed_memory();
+    partseg_net::flush_subnormals_everywhere();
     let args: Vec<String> = std::env::args().collect();
     let set = load_train_set(std::path::Path::new(&args[1]))?;
     let preset = args.get(2).map(String::as_str).unwrap_or("default");

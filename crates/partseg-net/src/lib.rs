@@ -53,15 +53,6 @@ pub fn device() -> Device {
     Device::default()
 }
 
-/// Sets up the process for the network's arithmetic; call it first thing
-/// in a program that trains or segments: freed memory is kept for reuse
-/// ([`keep_freed_memory`]) and subnormal floats count as zero on every
-/// thread ([`flush_subnormals_everywhere`]).
-pub fn set_up_process() {
-    keep_freed_memory();
-    flush_subnormals_everywhere();
-}
-
 /// Makes glibc's allocator keep freed memory for reuse instead of handing
 /// every large block back to the kernel; call it first thing in a program
 /// that trains or segments.
@@ -73,7 +64,7 @@ pub fn set_up_process() {
 /// of system time instead of 1.2–1.8 s, and `segment` of 12 scenes 0.13 s
 /// instead of 0.41 s (same results). Elsewhere (other C libraries, other
 /// systems) it does nothing.
-fn keep_freed_memory() {
+pub fn keep_freed_memory() {
     #[cfg(all(target_os = "linux", target_env = "gnu"))]
     // SAFETY: mallopt takes the allocator's locks and only changes its
     // parameters; no memory is handed out or taken back by it.
@@ -87,15 +78,20 @@ fn keep_freed_memory() {
 /// SSE/AVX control register) on the calling thread and on every thread of
 /// rayon's global pool, where burn-flex and gemm compute; threads spawned
 /// later from these inherit the register. Elsewhere it does nothing.
+/// `partseg train` calls it; `segment` has no need (its weights are
+/// flushed when loaded, and on 12 mixed scenes it gave the same results,
+/// byte for byte, in the same time within the machine's noise).
 ///
-/// Why: as a run trains, more of its gradients and Adam moments fall under
-/// f32's smallest normal (1.2e-38), and on Intel CPUs every operation on
-/// such a number takes a slow microcode path. 100 valve steps resumed from
-/// a 5918-step checkpoint took 38–41 s with subnormals, 25–27 s flushed
-/// (four runs in turn on a Xeon; a fresh valve run's first steps take 20
-/// s), which is most of the slowdown sessions 36–39 saw late in every run.
-/// Results change only in values under 1.2e-38, which GroupNorm, Adam's
-/// epsilon (1e-8) and the sums they join make moot.
+/// Why: as a run trains, more of its values fall under f32's smallest
+/// normal (1.2e-38): 6% of a valve model's weights at step 5918, between the
+/// training loop's flushes of the weights every 10 steps, and likely the
+/// gradients and Adam moments that go with them. On Intel CPUs every
+/// operation on such a number takes a slow microcode path. 100 valve steps
+/// resumed from that checkpoint took 46–47 s without this, 31 s with it
+/// (in turn on a Xeon; a fresh valve run's first 100 steps take 20 s): most
+/// of the slowdown late in the runs of sessions 36–39. Results change only
+/// in values under 1.2e-38, which GroupNorm, Adam's epsilon (1e-8) and the
+/// sums they join make moot.
 pub fn flush_subnormals_everywhere() {
     flush_subnormals_on_this_thread();
     rayon::broadcast(|_| flush_subnormals_on_this_thread());

@@ -1,6 +1,6 @@
-//! `set_up_process` makes subnormal floats count as zero on the thread that
-//! calls it, on rayon's pool (where the network computes) and on threads
-//! spawned after it (the data loader).
+//! `flush_subnormals_everywhere` makes subnormal floats count as zero on the
+//! thread that calls it, on rayon's pool (where the network computes) and on
+//! threads spawned after it (the data loader).
 #![cfg(target_arch = "x86_64")]
 
 use std::hint::black_box;
@@ -11,9 +11,9 @@ fn halving_gives_zero() -> bool {
 }
 
 #[test]
-fn subnormals_are_zero_on_every_thread_after_set_up() {
+fn subnormals_are_zero_on_every_thread_once_flushing_is_on() {
     assert!(!halving_gives_zero(), "a fresh thread keeps subnormals");
-    partseg_net::set_up_process();
+    partseg_net::flush_subnormals_everywhere();
     assert!(halving_gives_zero());
     assert!(rayon::broadcast(|_| halving_gives_zero())
         .into_iter()

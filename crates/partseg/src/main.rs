@@ -46,7 +46,7 @@ fn main() {
     unsafe {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
-    partseg_net::set_up_process();
+    partseg_net::keep_freed_memory();
     let cli = match Cli::try_parse() {
         Ok(cli) => cli,
         // `--help`, `--version`: printed as clap prints them.

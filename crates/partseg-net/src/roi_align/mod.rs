@@ -30,7 +30,7 @@
 //! builds a tensor of ones the size of all taps. Pooling and its gradient
 //! on a training crop's load (11 000 bins of 16 taps, 64 channels, 20
 //! passes) took 1.2 s of CPU against 1.9 s for the `[C, H·W]` select with
-//! a multiply-and-sum (with [`crate::set_up_process`] for both).
+//! a multiply-and-sum (with [`crate::keep_freed_memory`] for both).
 
 use burn::tensor::{Int, Tensor, TensorData};
 use rayon::prelude::*;

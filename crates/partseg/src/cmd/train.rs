@@ -127,6 +127,7 @@ impl Observer for Progress {
 }
 
 pub fn run(args: Args) -> Result<()> {
+    partseg_net::flush_subnormals_everywhere();
     match train(&args)? {
         Outcome::Finished => Ok(()),
         Outcome::Paused => go_on(&args),
