@@ -56,7 +56,11 @@ fn main() -> anyhow::Result<()> {
             let iou = best.map_or(0.0, |b| b.0);
             buckets[(iou >= 0.25) as usize + (iou >= 0.5) as usize + (iou >= 0.75) as usize] += 1;
             if let Some(v) = visible {
-                let band = VISIBLE_BANDS.iter().filter(|&&b| *v >= b).count() - 1;
+                let band = VISIBLE_BANDS
+                    .iter()
+                    .filter(|&&b| *v >= b)
+                    .count()
+                    .saturating_sub(1);
                 by_visible[band][(iou >= 0.5) as usize] += 1;
             }
             let Some((_, d)) = best.filter(|_| (0.5..0.75).contains(&iou)) else {
