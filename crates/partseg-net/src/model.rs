@@ -3,7 +3,7 @@
 //! correlation on 7×7 features; part mask on 14×14 features).
 
 use crate::config::NetConfig;
-use burn::module::{Module, ModuleMapper, Param};
+use burn::module::{Module, ModuleMapper, Param, ParamId};
 use burn::nn::conv::{Conv2d, Conv2dConfig, ConvTranspose2d, ConvTranspose2dConfig};
 use burn::nn::{GroupNorm, GroupNormConfig, Linear, LinearConfig, PaddingConfig2d};
 use burn::tensor::activation::relu;
@@ -397,14 +397,17 @@ pub struct PartNet {
 }
 
 impl PartNet {
+    /// A fresh network, each parameter's id derived from its path in the
+    /// module tree (see [`PathIds`]).
     pub fn new(c: &NetConfig, device: &Device) -> Self {
-        PartNet {
+        let net = PartNet {
             backbone: Backbone::new(c, device),
             rpn: RpnHead::new(c, device),
             box_head: BoxHead::new(c, device),
             corr_head: CorrHead::new(c, device),
             mask_head: MaskHead::new(c, device),
-        }
+        };
+        net.map(&mut PathIds::default())
     }
 
     /// The same network with every subnormal parameter (|w| below f32's
@@ -417,6 +420,39 @@ impl PartNet {
     /// than on a model with fewer.
     pub fn flush_subnormals(self) -> PartNet {
         self.map(&mut FlushSubnormals)
+    }
+}
+
+/// Sets each parameter's id to the FNV-1a hash of its path ("rpn.conv.bias")
+/// instead of burn's random one. Why: Adam's moments are saved keyed by
+/// parameter id, and a network built again for `--resume` drew new ids, so
+/// every resume (every `--restart-every`) started Adam afresh and carried
+/// the old moments along unused: a valve run's optimizer.bin held 16 states
+/// of each of its 77 parameters, 394 MB, after 15 restarts.
+#[derive(Default)]
+struct PathIds {
+    path: Vec<String>,
+}
+
+impl ModuleMapper for PathIds {
+    fn enter_module(&mut self, name: &str, _container_type: &str) {
+        self.path.push(name.to_string());
+    }
+
+    fn exit_module(&mut self, _name: &str, _container_type: &str) {
+        self.path.pop();
+    }
+
+    fn map_float<const D: usize>(&mut self, mut param: Param<Tensor<D>>) -> Param<Tensor<D>> {
+        let fnv = self
+            .path
+            .join(".")
+            .bytes()
+            .fold(0xcbf29ce484222325u64, |h, b| {
+                (h ^ u64::from(b)).wrapping_mul(0x100000001b3)
+            });
+        param.id = ParamId::from(fnv);
+        param
     }
 }
 

@@ -267,10 +267,20 @@ fn a_fine_mask_head_trains_and_round_trips() {
         pause_after: None,
         ..opts
     };
+    let optim_bytes = || std::fs::metadata(out.join("optimizer.bin")).unwrap().len();
+    let paused_bytes = optim_bytes();
     let mut tr = Trainer::resume(&out, whole, &device).unwrap();
     let finished = tr.run(&set, None, &out, &mut Log(Vec::new())).unwrap();
     assert_eq!((finished, tr.info.step), (Outcome::Finished, 20));
     assert_loads_back_identical(&tr, &out, &sc);
+    // The resumed run found Adam's state of each parameter under the same
+    // id and saved it once, instead of a second, fresh state beside it (the
+    // file twice the size; the record's header may differ by a few bytes).
+    let resumed_bytes = optim_bytes();
+    assert!(
+        resumed_bytes < paused_bytes + paused_bytes / 10,
+        "{resumed_bytes} bytes after the resume, {paused_bytes} before"
+    );
 
     // model.json edited to describe another head, or a setting this
     // partseg does not know: refused, not loaded without the join.
