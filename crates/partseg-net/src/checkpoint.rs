@@ -1,8 +1,10 @@
 //! Model files: a folder holding `model.json` (format name and version,
 //! the [`NetConfig`], the class names with their COCO category ids, the
 //! training step) and `weights.safetensors`; training checkpoints add
-//! `optimizer.bin` (Adam moments) so that `--resume` continues exactly,
-//! and training with a validation set keeps its best model in `best/`.
+//! `optimizer.bin` (Adam moments, keyed by the parameter ids that
+//! [`PartNet::new`] derives from each parameter's path, so that a network
+//! built again finds them) so that `--resume` continues exactly, and
+//! training with a validation set keeps its best model in `best/`.
 //! Weights are 32-bit floats, or 16-bit in a compacted copy
 //! ([`Precision::Half`]); loading reads either. Every file is written
 //! atomically.
