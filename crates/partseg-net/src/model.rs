@@ -398,7 +398,7 @@ pub struct PartNet {
 
 impl PartNet {
     /// A fresh network, each parameter's id derived from its path in the
-    /// module tree (see [`PathIds`]).
+    /// module tree (`PathIds` says why).
     pub fn new(c: &NetConfig, device: &Device) -> Self {
         let net = PartNet {
             backbone: Backbone::new(c, device),
