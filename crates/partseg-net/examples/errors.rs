@@ -3,8 +3,8 @@
 //! bucketed by IoU; for the near misses (0.5 ≤ IoU < 0.75), where the wrong pixels
 //! lie — within 2 px of the true boundary, on another object, or on the
 //! background; and the misses (IoU < 0.5) by the instance's visible fraction,
-//! to tell the heavily occluded ones from the rest. `cargo run --release -p partseg-net --example errors -- DATA
-//! RESULTS.json`.
+//! to tell the heavily occluded ones from the rest. `cargo run --release -p
+//! partseg-net --example errors -- DATA RESULTS.json`.
 
 use partseg_core::coco::{load_results, DatasetDir, ResultResolver, Segmentation};
 use partseg_core::mask::Mask;
