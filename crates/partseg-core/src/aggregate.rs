@@ -20,7 +20,16 @@
 //! instances, by union–find over the links taken most certain first (lowest
 //! forward + back error), where a link that would give an object more parts
 //! than it can have is refused: with noisy offsets, one wrong link would
-//! otherwise weld two objects together. An object can have the part count of
+//! otherwise weld two objects together. The cap counts members, duplicates
+//! and pieces of one part too. Counting once the members whose φ's lie
+//! within ε/2 (an occluder cuts a part into pieces whose u's point at one
+//! centre) was tried in session 41 with the shipped models: tri-sleeve
+//! AP75 rose 0.01–0.03 on three scene sets, but `models/default` on 40
+//! mixed scenes fell from AP50 0.768 to 0.762, the wrench, the handle and
+//! the tri-sleeve's 40 validation scenes lost 0.001–0.008 AP50, and the
+//! rest were level: likely because a refused piece left alone is the only
+//! detection of an occluded object whose other parts were linked
+//! elsewhere. An object can have the part count of
 //! its class when [`Params::class_parts`] knows it (a trained model records
 //! it from its training set), else as many parts as its parts predict
 //! (`|{v}| + 1`). The class count lets chains form: a wrench part sees only

@@ -228,6 +228,11 @@ pub struct RoiConfig {
     /// 0.472 / 0.250 / 0.522 (wrench 0.311 vs 0.270, handle 0.399 vs
     /// 0.493). So the presets leave it off (`train --set
     /// roi.mask_fine=true` for a one-object model of a thin part).
+    /// `models/valve` has it since session 41: with the valve's recipe
+    /// (192² crops, 56×56 masks) and both training fixes of session 40,
+    /// 16338 steps in 60 minutes gave validation AP50 0.598 (the model
+    /// before it, without: 0.578 after 18198 steps), tuned test 0.700 /
+    /// 0.372 / 0.620 against 0.653 / 0.352 / 0.579.
     /// Models saved before the field have none.
     #[serde(default)]
     pub mask_fine: bool,
@@ -343,9 +348,10 @@ pub struct RoiConfig {
     /// 0.349 → 0.655 / 0.323 → 0.597 / 0.257), but the valve, one part
     /// whose rings overlap, gains: on its validation scenes AP50 0.544 /
     /// 0.570 / 0.570 / 0.585 / 0.581 at 0.4 / 0.5 / 0.6 / 0.7 / 0.8, so
-    /// `models/valve` has 0.7 (test 0.586 / 0.230 / mIoU 0.495 → 0.620 /
+    /// `models/valve` had 0.7 (test 0.586 / 0.230 / mIoU 0.495 → 0.620 /
     /// 0.230 / 0.550). `partseg tune` tries 0.3–0.8 on a validation set
-    /// (and found the valve's 0.7 again).
+    /// (and found the valve's 0.7 again; for session 41's valve model,
+    /// 0.8: 40 validation scenes AP50 0.705 at 0.7, 0.712 at 0.8).
     pub nms: f64,
     /// Extra passes of the box head over the kept boxes at inference
     /// (iterative box regression; training is unchanged): each pass moves
