@@ -100,6 +100,10 @@ pub struct RoiConfig {
     /// ended level (val 0.719 / 0.389 against 0.730 / 0.404, on a slower
     /// VM; tuned, test 0.768 / 0.477 against 0.778 / 0.469, fresh 0.736 /
     /// 0.457 against 0.718 / 0.445: not shipped).
+    /// The handle at 256 with session 40's training fixes (session 41,
+    /// 14958 steps in the hour against 13624 at 128): tuned, test 0.869 /
+    /// 0.680 / 0.790 against 0.852 / 0.655 / 0.778, fresh 0.832 / 0.622 /
+    /// 0.762 against 0.816 / 0.577 / 0.750.
     /// The valve at 256 was behind even at equal steps (one part an
     /// object). docs/experiments.md has each run.
     pub batch_per_image: usize,
