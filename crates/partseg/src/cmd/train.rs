@@ -75,8 +75,9 @@ pub struct Args {
     /// restart every minute, 6 minutes of steps held a fresh process's
     /// speed, each restart costing 2.5–4 s (docs/experiments.md, session 38).
     /// Those runs computed with subnormals; with them flushed (session 40)
-    /// a 10-minute-old process was no slower than a fresh one in the one
-    /// check made, so the default may go to 0 once a whole run shows it.
+    /// a 10-minute-old process was no slower than a fresh one, and in
+    /// session 41 a 25-minute valve run without restarts kept the pace of
+    /// one with them; the default may go to 0 once a whole run shows it.
     #[arg(long, default_value_t = 2.0)]
     pub restart_every: f64,
     /// Output model folder.
