@@ -4,7 +4,8 @@
 //! same-process baseline, the network without the box head's extra
 //! passes (`roi.refine_passes` 0) for their cost, and with the test-time
 //! flip (`roi.flip_test`) the other way from the model's, and with all
-//! four flips (`roi.flip_test_vertical` too). Run: `cargo bench -p
+//! four flips (`roi.flip_test_vertical` too), and aggregation with one
+//! owner per pixel (`roi.exclusive`) the other way from the model's. Run: `cargo bench -p
 //! partseg-net --bench segment [-- MODEL]` (default: the shipped
 //! `models/default`).
 
@@ -54,6 +55,8 @@ fn main() -> anyhow::Result<()> {
     let (mut net, mut paste, mut agg, mut total, mut base) =
         (vec![], vec![], vec![], vec![], vec![]);
     let (mut net0, mut net_flip, mut net_four) = (vec![], vec![], vec![]);
+    let exclusive = !model.info.config.roi.exclusive;
+    let mut agg_other = vec![];
     let (mut parts, mut instances) = (0, 0);
     for i in 0..SCENES {
         let img = generator.scene(i).image;
@@ -70,6 +73,10 @@ fn main() -> anyhow::Result<()> {
         net.push(t.network);
         paste.push(t.paste);
         agg.push(t.aggregate);
+        agg_other.push(median_secs(3, || {
+            let found = partseg_net::infer::instances(&s.parts, &s.detections, &params, exclusive);
+            std::hint::black_box(found);
+        }));
         total.push(t.network + t.paste + t.aggregate);
         parts += s.parts.len();
         instances += s.instances.len();
@@ -108,6 +115,7 @@ fn main() -> anyhow::Result<()> {
             row("network, 4 flips", net_four),
             row("paste", paste),
             row("aggregate", agg),
+            row(&format!("aggregate, exclusive {exclusive}"), agg_other),
             row("total", total),
         ],
     );

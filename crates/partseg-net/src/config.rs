@@ -389,6 +389,26 @@ pub struct RoiConfig {
     /// scenes). Models saved before the field have 0.
     #[serde(default)]
     pub refine_passes: usize,
+    /// Whether each pixel that several instances claim goes to one of
+    /// them, the one whose part masks are the surest of it
+    /// ([`partseg_core::exclusive`]): the ground truth's visible masks do
+    /// not overlap, and where a RoI's mask takes in the object over it
+    /// the occluded object's mask loses those pixels. Session 42, the
+    /// shipped models with it off → on (AP50 / AP75 / mIoU): on their 40
+    /// validation scenes valve 0.712 / 0.361 / 0.618 → 0.720 / 0.389 /
+    /// 0.627, handle 0.848 / 0.644 / 0.775 → 0.857 / 0.681 / 0.788,
+    /// T-screw 0.898 / 0.757 / 0.812 → 0.899 / 0.778 / 0.824, wrench
+    /// 0.634 / 0.338 / 0.622 → 0.645 / 0.352 / 0.629, tri-sleeve 0.945 /
+    /// 0.768 / 0.821 → 0.946 / 0.781 / 0.831, L-connector 0.882 / 0.678 /
+    /// 0.782 → 0.889 / 0.698 / 0.791, `models/default` on mixed scenes
+    /// 0.768 / 0.472 / 0.680 → 0.771 / 0.504 / 0.690; on the test scenes
+    /// AP75 +0.011–0.035 for each, AP50 +0.001–0.018. The presets
+    /// and every shipped model have it on; it takes the aggregate stage
+    /// from 1.7 to 6.5 ms on the `segment` bench's mixed scenes, from 3
+    /// to 15 ms on the valve's test scenes. Models saved before
+    /// the field have it off; `partseg tune` tries both.
+    #[serde(default)]
+    pub exclusive: bool,
     /// Part detections kept per image, best first. 200 cut off the parts
     /// of dense scenes (a wrench scene has ~250 visible parts); 500 with
     /// the proposal counts above (see [`RpnConfig::pre_nms_test`]).
@@ -492,6 +512,7 @@ impl NetConfig {
                 aggregate_eps: 30.0,
                 nms: 0.4,
                 refine_passes: 1,
+                exclusive: true,
                 max_detections: 500,
             },
             num_classes,

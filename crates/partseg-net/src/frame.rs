@@ -72,11 +72,8 @@ pub fn mask_target(m: &Mask, b: &RBox, side: usize) -> Vec<u8> {
 }
 
 /// Pastes a `side × side` grid of probabilities in the frame of `b` into a
-/// `width × height` image: each pixel centre inside the box is mapped into
-/// the frame, interpolated bilinearly between cell centres (clamped at the
-/// outer half-cells) and kept when ≥ `thresh`.
+/// `width × height` image: the pixels whose [`sampler`] value is ≥ `thresh`.
 pub fn paste(probs: &[f32], side: usize, b: &RBox, width: u32, height: u32, thresh: f64) -> Mask {
-    let (a, bb) = axes(b);
     let (xs, ys): (Vec<f64>, Vec<f64>) = b.corners().iter().cloned().unzip();
     let lo = |v: &[f64], max: u32| {
         v.iter()
@@ -99,17 +96,33 @@ pub fn paste(probs: &[f32], side: usize, b: &RBox, width: u32, height: u32, thre
         hi(&ys, height),
     );
     let win = Rect::new(x0, y0, x1 - x0, y1 - y0);
+    let prob = sampler(probs, side, b);
+    Mask::from_fn(width, height, win, |x, y| {
+        prob(x, y).is_some_and(|v| v >= thresh)
+    })
+}
+
+/// The probability a `side × side` grid in the frame of `b` gives pixel
+/// `(x, y)`: its centre mapped into the frame, interpolated bilinearly
+/// between cell centres (clamped at the outer half-cells); `None` outside
+/// the box.
+pub fn sampler<'a>(
+    probs: &'a [f32],
+    side: usize,
+    b: &'a RBox,
+) -> impl Fn(u32, u32) -> Option<f64> + 'a {
+    let (a, bb) = axes(b);
     let n = side as f64;
-    let cell = |i: i64, j: i64| {
+    let cell = move |i: i64, j: i64| {
         probs[i.clamp(0, side as i64 - 1) as usize * side + j.clamp(0, side as i64 - 1) as usize]
             as f64
     };
-    Mask::from_fn(width, height, win, |x, y| {
+    move |x, y| {
         let (dx, dy) = (x as f64 + 0.5 - b.cx, y as f64 + 0.5 - b.cy);
         let xx = dx * a.0 + dy * a.1;
         let yy = dx * bb.0 + dy * bb.1;
         if xx.abs() > b.w / 2.0 || yy.abs() > b.h / 2.0 {
-            return false;
+            return None;
         }
         // Continuous cell coordinates (cell centres at integers).
         let gj = (xx + b.w / 2.0) / b.w * n - 0.5;
@@ -117,10 +130,11 @@ pub fn paste(probs: &[f32], side: usize, b: &RBox, width: u32, height: u32, thre
         let (j0, i0) = (gj.floor(), gi.floor());
         let (fj, fi) = (gj - j0, gi - i0);
         let (j0, i0) = (j0 as i64, i0 as i64);
-        let v = (1.0 - fi) * ((1.0 - fj) * cell(i0, j0) + fj * cell(i0, j0 + 1))
-            + fi * ((1.0 - fj) * cell(i0 + 1, j0) + fj * cell(i0 + 1, j0 + 1));
-        v >= thresh
-    })
+        Some(
+            (1.0 - fi) * ((1.0 - fj) * cell(i0, j0) + fj * cell(i0, j0 + 1))
+                + fi * ((1.0 - fj) * cell(i0 + 1, j0) + fj * cell(i0 + 1, j0 + 1)),
+        )
+    }
 }
 
 #[cfg(test)]

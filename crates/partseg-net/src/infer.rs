@@ -1,7 +1,7 @@
 //! Segmenting an image with a trained model: detection → part masks pasted
 //! into the image (the model's `roi.mask_thresh`) → bidirectional aggregation
-//! ([`partseg_core::aggregate::bidirectional`]) → instances, with the time
-//! spent in each stage.
+//! ([`partseg_core::aggregate::bidirectional`]) → instances, one owner per
+//! pixel ([`partseg_core::exclusive`]), with the time spent in each stage.
 
 use crate::checkpoint::Model;
 use crate::detector::{detect, normalise, PartDetection};
@@ -79,7 +79,7 @@ pub fn segment(
         kept.push(d);
     }
     let t2 = Instant::now();
-    let instances = bidirectional(&parts, params);
+    let instances = instances(&parts, &kept, params, model.info.config.roi.exclusive);
     let t3 = Instant::now();
     let timings = Timings {
         network: (t1 - t0).as_secs_f64(),
@@ -92,6 +92,28 @@ pub fn segment(
         instances,
         timings,
     }
+}
+
+/// The instances of one image's `parts` (detected as `dets`, in the same
+/// order): aggregated, then each pixel given to one instance if
+/// `exclusive` ([`crate::config::RoiConfig::exclusive`]).
+pub fn instances(
+    parts: &[PartPred],
+    dets: &[PartDetection],
+    params: &Params,
+    exclusive: bool,
+) -> Vec<Instance> {
+    let mut instances = bidirectional(parts, params);
+    if exclusive {
+        let samplers: Vec<_> = dets
+            .iter()
+            .map(|d| frame::sampler(&d.probs, d.side, &d.mask_box))
+            .collect();
+        partseg_core::exclusive::exclusive(&mut instances, |p, x, y| {
+            samplers[p](x, y).unwrap_or(0.0)
+        });
+    }
+    instances
 }
 
 /// COCO results of one image's instances.

@@ -7,7 +7,8 @@
 //! ([`crate::config::RoiConfig::aggregate_eps`]), each class's sibling-map
 //! threshold ([`crate::config::RoiConfig::class_sibling_thresh`]) and the
 //! mask-quality power of the scores
-//! ([`crate::config::RoiConfig::mask_score_power`]), one after the other.
+//! ([`crate::config::RoiConfig::mask_score_power`]) and one owner per pixel
+//! ([`crate::config::RoiConfig::exclusive`]), one after the other.
 //!
 //! The flip, the passes, the NMS and the margin change what the heads
 //! give, so each value runs the network once per image, scored at the
@@ -15,8 +16,9 @@
 //! chosen passes, the margin at the chosen NMS); the rest act
 //! after the network: every setting of the
 //! ε × threshold grid only reads the kept sibling maps again
-//! ([`crate::siblings::SiblingMap`]), regroups and scores, and each power
-//! only rescores the kept detections. A threshold mostly changes the
+//! ([`crate::siblings::SiblingMap`]), regroups and scores, each power
+//! only rescores the kept detections, and the pixel owners only redraw
+//! the instances' masks. A threshold mostly changes the
 //! objects of its own class, so each class takes the threshold of its
 //! best AP50 + AP75 (`merit`) with all classes at that threshold, for
 //! each ε; the ε with the best mean of those wins. Each stage keeps its
@@ -25,10 +27,9 @@
 
 use crate::checkpoint::Model;
 use crate::detector::part_score;
-use crate::infer::{results, segment, Segmented};
+use crate::infer::{instances, results, segment, Segmented};
 use crate::train::ValSet;
 use anyhow::Result;
-use partseg_core::aggregate::bidirectional;
 use partseg_core::coco::ResultEntry;
 use partseg_core::eval::{evaluate, ClassMetrics, Summary};
 use rayon::prelude::*;
@@ -46,6 +47,7 @@ pub struct Grid {
     pub eps: Vec<f64>,
     pub thresh: Vec<f64>,
     pub power: Vec<f64>,
+    pub exclusive: Vec<bool>,
 }
 
 impl Default for Grid {
@@ -58,13 +60,14 @@ impl Default for Grid {
             eps: vec![15.0, 20.0, 25.0, 30.0, 40.0],
             thresh: vec![0.05, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7],
             power: vec![0.0, 1.0, 2.0, 4.0],
+            exclusive: vec![false, true],
         }
     }
 }
 
 /// Inference settings: the test-time flip, the box head's extra passes,
 /// the NMS IoU, the mask frame's margin, ε, the sibling threshold of each
-/// network class and the mask-quality power.
+/// network class, the mask-quality power and one owner per pixel.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Settings {
     pub flip: bool,
@@ -74,6 +77,7 @@ pub struct Settings {
     pub eps: f64,
     pub thresh: Vec<f64>,
     pub power: f64,
+    pub exclusive: bool,
 }
 
 impl Settings {
@@ -90,6 +94,7 @@ impl Settings {
                 .map(|c| roi.sibling_thresh_of(c))
                 .collect(),
             power: roi.mask_score_power,
+            exclusive: roi.exclusive,
         }
     }
 
@@ -103,6 +108,7 @@ impl Settings {
         roi.aggregate_eps = self.eps;
         roi.class_sibling_thresh = self.thresh.clone();
         roi.mask_score_power = self.power;
+        roi.exclusive = self.exclusive;
     }
 }
 
@@ -110,13 +116,15 @@ impl Settings {
 pub type Tried = (f64, Summary);
 /// A point of the ε × threshold grid: ε, threshold, scores.
 pub type Point = (f64, f64, Summary);
+/// Settings and their scores.
+pub type Scored = (Settings, Summary);
 /// Settings, their scores and the detections they were scored on.
 type Best = (Settings, Summary, Vec<Segmented>);
 
 /// What [`tune`] found.
 pub struct Tuned {
-    pub before: (Settings, Summary),
-    pub after: (Settings, Summary),
+    pub before: Scored,
+    pub after: Scored,
     /// Flip off and on at the model's other settings.
     pub flip: Vec<(bool, Summary)>,
     /// Each number of passes at the chosen flip.
@@ -130,6 +138,8 @@ pub struct Tuned {
     pub grid: Vec<Point>,
     /// Each power at the chosen NMS, ε and thresholds: (power, scores).
     pub power: Vec<Tried>,
+    /// Pixel owners off and on at the chosen power.
+    pub exclusive: Vec<(bool, Summary)>,
 }
 
 impl Tuned {
@@ -174,8 +184,9 @@ pub fn tune(
     let nms_values = with_own(&grid.nms, before.nms);
     let margins = with_own(&grid.margin, before.margin);
     let powers = with_own(&grid.power, before.power);
+    let owners = with_own(&grid.exclusive, before.exclusive);
     let runs = flips.len() + refine_values.len() + nms_values.len() + margins.len();
-    let scorings = runs + grid.eps.len() * grid.thresh.len() + 1 + powers.len();
+    let scorings = runs + grid.eps.len() * grid.thresh.len() + 1 + powers.len() + owners.len();
     let total = runs * val.images.len() + scorings;
     let mut done = 0;
     let mut tick = || {
@@ -200,15 +211,14 @@ pub fn tune(
         &at_margin_summary,
         &mut tick,
     )?;
-    let (power, after) = by_power(
-        model,
-        val,
-        &mut segs,
-        &grouped,
-        &powers,
-        before.power,
-        &mut tick,
-    )?;
+    let tries = each(&powers, &grouped, |s, v| s.power = v);
+    let own = Settings {
+        power: before.power,
+        ..grouped
+    };
+    let (power, (at_power, _)) = by_scoring(model, val, &mut segs, &tries, &own, &mut tick)?;
+    let tries = each(&owners, &at_power, |s, v| s.exclusive = v);
+    let (exclusive, after) = by_scoring(model, val, &mut segs, &tries, &at_power, &mut tick)?;
     let own = by_flip.iter().find(|s| s.0 == before);
     let own = own.expect("the model's flip is tried").1.clone();
     Ok(Tuned {
@@ -219,7 +229,11 @@ pub fn tune(
         nms: by_nms.into_iter().map(|(s, m)| (s.nms, m)).collect(),
         margin: by_margin.into_iter().map(|(s, m)| (s.margin, m)).collect(),
         grid: points,
-        power,
+        power: power.into_iter().map(|(s, m)| (s.power, m)).collect(),
+        exclusive: exclusive
+            .into_iter()
+            .map(|(s, m)| (s.exclusive, m))
+            .collect(),
     })
 }
 
@@ -233,7 +247,7 @@ fn by_network(
     own: &Settings,
     only: Option<&[usize]>,
     tick: &mut impl FnMut(),
-) -> Result<(Vec<(Settings, Summary)>, Best)> {
+) -> Result<(Vec<Scored>, Best)> {
     let mut all = Vec::new();
     let mut best: Option<Best> = None;
     for s in tries {
@@ -286,32 +300,28 @@ fn by_grouping(
     Ok((points, if beats { chosen } else { base }))
 }
 
-/// The scores of `base` at each power, and the best power's settings and
-/// scores (a tie goes to the model's `own`).
-fn by_power(
+/// The scores of each of `tries` (settings that act after the network:
+/// a rescoring of `segs` each), and the best of them (a tie goes to
+/// `own`, the try with the model's own value).
+fn by_scoring(
     model: &Model,
     val: &ValSet,
     segs: &mut [Segmented],
-    base: &Settings,
-    powers: &[f64],
-    own: f64,
+    tries: &[Settings],
+    own: &Settings,
     tick: &mut impl FnMut(),
-) -> Result<(Vec<Tried>, (Settings, Summary))> {
+) -> Result<(Vec<Scored>, Scored)> {
     let mut all = Vec::new();
-    let mut best: Option<(Settings, Summary)> = None;
-    for &p in powers {
-        let s = Settings {
-            power: p,
-            ..base.clone()
-        };
-        let summary = score(model, val, segs, &s)?;
+    let mut best: Option<Scored> = None;
+    for s in tries {
+        let summary = score(model, val, segs, s)?;
         tick();
-        all.push((p, summary.clone()));
-        if wins(&summary, best.as_ref().map(|b| &b.1), p == own) {
-            best = Some((s, summary));
+        all.push((s.clone(), summary.clone()));
+        if wins(&summary, best.as_ref().map(|b| &b.1), s == own) {
+            best = Some((s.clone(), summary));
         }
     }
-    Ok((all, best.expect("at least one power")))
+    Ok((all, best.expect("at least one setting tried")))
 }
 
 /// `base` with one setting (`set`) at each of `values`.
@@ -399,7 +409,8 @@ fn score(model: &Model, val: &ValSet, segs: &mut [Segmented], s: &Settings) -> R
                     .map(|v| (v[0], v[1]))
                     .collect();
             }
-            results(&bidirectional(&seg.parts, &params), im.id, &im.file_name)
+            let found = instances(&seg.parts, &seg.detections, &params, s.exclusive);
+            results(&found, im.id, &im.file_name)
         })
         .collect();
     evaluate(&val.gt, &all, MAX_DETS)
@@ -450,6 +461,7 @@ mod tests {
             eps: 25.0,
             thresh: vec![0.2, 0.2, 0.25],
             power: 1.0,
+            exclusive: false,
         };
         let got = choose(&["screw", "wrench", "nut"], &before, &grid, &points);
         assert_eq!(
@@ -462,6 +474,7 @@ mod tests {
                 eps: 20.0,
                 thresh: vec![0.1, 0.3, 0.25],
                 power: 1.0,
+                exclusive: false,
             }
         );
         // A tie goes to the lower threshold and the smaller ε.

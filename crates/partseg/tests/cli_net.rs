@@ -482,6 +482,7 @@ fn tune_writes_settings_that_segment_reproduces() {
             && dry.contains("passes, by RoI NMS IoU:")
             && dry.contains("by mask-frame margin: 0: ")
             && dry.contains("ε   20")
+            && dry.contains("by one owner per pixel: false: ")
             && dry.contains("chosen:"),
         "{dry}"
     );
@@ -503,7 +504,8 @@ fn tune_writes_settings_that_segment_reproduces() {
         // Better unrounded; the printed 3 decimals may tie.
         assert!(sum("chosen:") >= sum("model's:"), "{out}");
         assert_eq!(roi["class_sibling_thresh"].as_array().unwrap().len(), 6);
-        // "chosen: ... (flip true, passes 2, NMS 0.4, margin 0, ε 20, ..., power 4)":
+        // "chosen: ... (flip true, passes 2, NMS 0.4, margin 0, ε 20, ..., power 4,
+        // one owner per pixel true)":
         // what model.json has.
         let line = out.lines().find(|l| l.starts_with("chosen:")).unwrap();
         let text = |key: &str| {
@@ -516,6 +518,8 @@ fn tune_writes_settings_that_segment_reproduces() {
         assert_eq!(roi["nms"].as_f64(), Some(value(" NMS ")), "{out}");
         assert_eq!(roi["mask_margin"].as_f64(), Some(value(" margin ")));
         assert_eq!(roi["mask_score_power"].as_f64(), Some(value("power ")));
+        let owners = text("one owner per pixel ").parse().ok();
+        assert_eq!(roi["exclusive"].as_bool(), owners);
     } else {
         assert_eq!(std::fs::read(&json).unwrap(), original);
     }

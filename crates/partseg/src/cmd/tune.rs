@@ -1,6 +1,6 @@
 //! `partseg tune`: chooses a model's inference settings — the test-time flip, the box
-//! head's extra passes, the RoI NMS IoU, the mask frame's margin, ε, each class's sibling-map threshold
-//! and the mask-quality power of the scores — on a validation set, and writes them into its
+//! head's extra passes, the RoI NMS IoU, the mask frame's margin, ε, each class's sibling-map threshold,
+//! the mask-quality power of the scores and one owner per pixel — on a validation set, and writes them into its
 //! `model.json` when they score better there (see `partseg_net::tune`).
 
 use anyhow::{bail, Context, Result};
@@ -88,6 +88,11 @@ pub fn run(args: Args) -> Result<()> {
         println!("  ε {eps:>4}  {}", cells.join("  "));
     }
     println!("by mask-quality power: {}", row(&tuned.power));
+    println!(
+        "at power {}, by one owner per pixel: {}",
+        tuned.after.0.power,
+        row(&tuned.exclusive)
+    );
     let names: Vec<&str> = model.info.classes.iter().map(|c| c.name.as_str()).collect();
     println!(
         "model's:  {}",
@@ -130,7 +135,7 @@ fn line(s: &Settings, m: &Summary, names: &[&str]) -> String {
         .map(|(n, t)| format!("{n} {t}"))
         .collect();
     format!(
-        "AP50 {:.3} AP75 {:.3} mIoU {:.3}  (flip {}, passes {}, NMS {}, margin {}, ε {}, sibling thresholds {}, power {})",
+        "AP50 {:.3} AP75 {:.3} mIoU {:.3}  (flip {}, passes {}, NMS {}, margin {}, ε {}, sibling thresholds {}, power {}, one owner per pixel {})",
         m.average.ap50,
         m.average.ap75,
         m.average.miou,
@@ -140,6 +145,7 @@ fn line(s: &Settings, m: &Summary, names: &[&str]) -> String {
         s.margin,
         s.eps,
         t.join(", "),
-        s.power
+        s.power,
+        s.exclusive
     )
 }
