@@ -394,8 +394,8 @@ pub struct RoiConfig {
     /// ([`partseg_core::exclusive`]): the ground truth's visible masks do
     /// not overlap, and where a RoI's mask takes in the object over it
     /// the occluded object's mask loses those pixels. Session 42, the
-    /// shipped models with it off → on (AP50 / AP75 / mIoU): on their 40
-    /// validation scenes valve 0.712 / 0.361 / 0.618 → 0.720 / 0.389 /
+    /// models shipped at its start with it off → on (AP50 / AP75 / mIoU):
+    /// on their 40 validation scenes valve 0.712 / 0.361 / 0.618 → 0.720 / 0.389 /
     /// 0.627, handle 0.848 / 0.644 / 0.775 → 0.857 / 0.681 / 0.788,
     /// T-screw 0.898 / 0.757 / 0.812 → 0.899 / 0.778 / 0.824, wrench
     /// 0.634 / 0.338 / 0.622 → 0.645 / 0.352 / 0.629, tri-sleeve 0.945 /
