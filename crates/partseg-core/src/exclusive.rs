@@ -50,13 +50,6 @@ pub fn exclusive(instances: &mut [Instance], prob: impl Fn(usize, u32, u32) -> f
         return;
     }
     let dup = duplicates(instances, &claims);
-    let rank = |a: usize, b: usize| {
-        instances[a]
-            .score
-            .total_cmp(&instances[b].score)
-            .then(b.cmp(&a))
-    };
-    let is_free = |k: usize, ks: &[usize]| !ks.iter().any(|&o| dup.contains(&(k, o)));
     let owners: Vec<u32> = (0..claims.pixel.len())
         .into_par_iter()
         .map(|g| {
@@ -70,18 +63,21 @@ pub fn exclusive(instances: &mut [Instance], prob: impl Fn(usize, u32, u32) -> f
                     .map(|&i| prob(i, x, y))
                     .fold(0.0, f64::max)
             };
-            let mut free = ks.iter().copied().filter(|&k| is_free(k, ks));
-            // The top-ranked claimant is nobody's duplicate, so one is
-            // free; a lone one needs no probabilities.
-            let one = free.next().expect("a claimant that is no duplicate");
-            let best = if free.next().is_none() {
-                one
-            } else {
+            let free = || {
                 ks.iter()
                     .copied()
-                    .filter(|&k| is_free(k, ks))
+                    .filter(|&k| !ks.iter().any(|&o| dup.contains(&(k, o))))
+            };
+            // The top-ranked claimant is nobody's duplicate, so one is
+            // free; a lone one needs no probabilities.
+            let mut first = free();
+            let one = first.next().expect("a claimant that is no duplicate");
+            let best = if first.next().is_none() {
+                one
+            } else {
+                free()
                     .map(|k| (sure(k), k))
-                    .max_by(|a, b| a.0.total_cmp(&b.0).then_with(|| rank(a.1, b.1)))
+                    .max_by(|a, b| a.0.total_cmp(&b.0).then_with(|| rank(instances, a.1, b.1)))
                     .expect("free claimants")
                     .1
             };
@@ -100,6 +96,14 @@ pub fn exclusive(instances: &mut [Instance], prob: impl Fn(usize, u32, u32) -> f
                 && (o == u32::MAX || o as usize == k || dup.contains(&(k, o as usize)))
         });
     }
+}
+
+/// How instance `a` ranks against `b`: by score, a tie to the earlier.
+fn rank(instances: &[Instance], a: usize, b: usize) -> Ordering {
+    instances[a]
+        .score
+        .total_cmp(&instances[b].score)
+        .then(b.cmp(&a))
 }
 
 /// The pixels that more than one instance claims (row-major index, in
@@ -170,9 +174,7 @@ fn duplicates(instances: &[Instance], claims: &Contested) -> HashSet<(usize, usi
     shared
         .into_iter()
         .filter_map(|((i, j), n)| {
-            // Claimants come in instance order, so i < j: a tie in score
-            // ranks i higher.
-            let (hi, lo) = match instances[i].score.total_cmp(&instances[j].score) {
+            let (hi, lo) = match rank(instances, i, j) {
                 Ordering::Less => (j, i),
                 _ => (i, j),
             };
