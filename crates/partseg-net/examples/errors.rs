@@ -3,7 +3,9 @@
 //! bucketed by IoU; for the near misses (0.5 ≤ IoU < 0.75), where the wrong pixels
 //! lie — within 2 px of the true boundary, on another object, or on the
 //! background; and the misses (IoU < 0.5) by the instance's visible fraction,
-//! to tell the heavily occluded ones from the rest. `cargo run --release -p
+//! to tell the heavily occluded ones from the rest; and the false positives
+//! at IoU 0.5 (COCO's greedy matching by score) by kind, to tell whether
+//! AP50 is lost to misses or to detections ranked above true ones. `cargo run --release -p
 //! partseg-net --example errors -- DATA RESULTS.json`.
 
 use partseg_core::coco::{load_results, DatasetDir, ResultResolver, Segmentation};
@@ -17,14 +19,14 @@ fn main() -> anyhow::Result<()> {
     let res = load_results(std::path::Path::new(&args[2]))?;
     // Each image's detected masks, found as `eval` finds them.
     let resolver = ResultResolver::new(&ds.coco);
-    let mut dets: HashMap<u64, Vec<Mask>> = HashMap::new();
+    let mut dets: HashMap<u64, Vec<(f64, Mask)>> = HashMap::new();
     for (i, r) in res.iter().enumerate() {
         let img = resolver
             .image(r)
             .map_err(|e| anyhow::anyhow!("{}: result {i}: {e}", args[2]))?;
         dets.entry(img.id)
             .or_default()
-            .push(json_to_mask(&r.segmentation)?);
+            .push((r.score, json_to_mask(&r.segmentation)?));
     }
     let mut buckets = [0usize; 4];
     // [missing near boundary, missing far, extra near boundary, extra on
@@ -33,6 +35,7 @@ fn main() -> anyhow::Result<()> {
     let mut gt_px = 0u64;
     // [misses, hits] at IoU 0.5 per band of VISIBLE_BANDS.
     let mut by_visible = [[0usize; 2]; VISIBLE_BANDS.len()];
+    let mut fps = FalsePositives::default();
     for info in &ds.coco.images {
         let gts: Vec<(Mask, Option<f64>)> = ds
             .coco
@@ -44,14 +47,26 @@ fn main() -> anyhow::Result<()> {
                 _ => None,
             })
             .collect();
-        let dets = dets.get(&info.id).map_or(&[][..], |d| &d[..]);
+        let crowd = ds
+            .coco
+            .annotations
+            .iter()
+            .filter(|a| a.image_id == info.id && a.iscrowd == 1)
+            .filter_map(|a| match &a.segmentation {
+                Segmentation::Rle(r) => json_to_mask(r).ok(),
+                _ => None,
+            })
+            .fold(Mask::empty(info.width, info.height), |a, c| a.or(&c));
+        let scored = dets.get(&info.id).map_or(&[][..], |d| &d[..]);
+        fps.add(scored, &gts, &crowd);
+        let dets: Vec<&Mask> = scored.iter().map(|d| &d.1).collect();
         let all = gts
             .iter()
             .fold(Mask::empty(info.width, info.height), |a, g| a.or(&g.0));
         for (g, visible) in &gts {
             let best = dets
                 .iter()
-                .map(|d| (g.iou(d), d))
+                .map(|&d| (g.iou(d), d))
                 .max_by(|a, b| a.0.total_cmp(&b.0));
             let iou = best.map_or(0.0, |b| b.0);
             buckets[(iou >= 0.25) as usize + (iou >= 0.5) as usize + (iou >= 0.75) as usize] += 1;
@@ -106,7 +121,76 @@ fn main() -> anyhow::Result<()> {
             miss + hit
         );
     }
+    fps.print();
     Ok(())
+}
+
+/// Unmatched detections at IoU 0.5, counted as COCOeval matches: each
+/// image's detections by falling score, each taking the free true instance
+/// it overlaps most (IoU ≥ 0.5); one lying mostly on a crowd region is
+/// ignored.
+#[derive(Default)]
+struct FalsePositives {
+    /// [duplicate of a matched instance, a poor mask (best IoU 0.25–0.5),
+    /// on nothing], over all detections and over those that rank above
+    /// the image's last true positive.
+    all: [usize; 3],
+    above_last_hit: [usize; 3],
+    hits: usize,
+}
+
+impl FalsePositives {
+    fn add(&mut self, dets: &[(f64, Mask)], gts: &[(Mask, Option<f64>)], crowd: &Mask) {
+        let mut order: Vec<&(f64, Mask)> = dets.iter().collect();
+        order.sort_by(|a, b| b.0.total_cmp(&a.0));
+        let mut taken = vec![false; gts.len()];
+        let mut kinds = Vec::new();
+        for (_, d) in order {
+            let ious: Vec<f64> = gts.iter().map(|g| g.0.iou(d)).collect();
+            let free = (0..gts.len())
+                .filter(|&i| !taken[i] && ious[i] >= 0.5)
+                .max_by(|&a, &b| ious[a].total_cmp(&ious[b]));
+            if let Some(i) = free {
+                taken[i] = true;
+                kinds.push(None);
+                continue;
+            }
+            if d.intersection_area(crowd) * 2 >= d.area() {
+                continue;
+            }
+            let best = ious.iter().copied().fold(0.0, f64::max);
+            kinds.push(Some(if best >= 0.5 {
+                0
+            } else if best >= 0.25 {
+                1
+            } else {
+                2
+            }));
+        }
+        let last_hit = kinds.iter().rposition(Option::is_none).unwrap_or(0);
+        for (rank, kind) in kinds.iter().enumerate() {
+            match kind {
+                None => self.hits += 1,
+                Some(k) => {
+                    self.all[*k] += 1;
+                    if rank < last_hit {
+                        self.above_last_hit[*k] += 1;
+                    }
+                }
+            }
+        }
+    }
+
+    fn print(&self) {
+        let [dup, poor, none] = self.all;
+        let [dup_a, poor_a, none_a] = self.above_last_hit;
+        println!(
+            "false positives at IoU 0.5 beside {} true: {dup} duplicates, {poor} poor masks \
+             (IoU 0.25-0.5), {none} on nothing; ranked above their image's last true one: \
+             {dup_a}, {poor_a}, {none_a}",
+            self.hits
+        );
+    }
 }
 
 /// Lower edges of the visible-fraction bands (synth marks instances under
