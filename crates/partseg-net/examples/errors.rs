@@ -37,36 +37,25 @@ fn main() -> anyhow::Result<()> {
     let mut by_visible = [[0usize; 2]; VISIBLE_BANDS.len()];
     let mut fps = FalsePositives::default();
     for info in &ds.coco.images {
-        let gts: Vec<(Mask, Option<f64>)> = ds
-            .coco
-            .annotations
+        let gts = annotated(&ds, info.id, false);
+        let crowd = annotated(&ds, info.id, true)
             .iter()
-            .filter(|a| a.image_id == info.id && a.iscrowd == 0)
-            .filter_map(|a| match &a.segmentation {
-                Segmentation::Rle(r) => json_to_mask(r).ok().map(|m| (m, a.visible_fraction)),
-                _ => None,
-            })
+            .fold(Mask::empty(info.width, info.height), |a, c| a.or(&c.0));
+        let dets = dets.get(&info.id).map_or(&[][..], |d| &d[..]);
+        // ious[g][d]: true instance g against detection d.
+        let ious: Vec<Vec<f64>> = gts
+            .iter()
+            .map(|g| dets.iter().map(|d| g.0.iou(&d.1)).collect())
             .collect();
-        let crowd = ds
-            .coco
-            .annotations
-            .iter()
-            .filter(|a| a.image_id == info.id && a.iscrowd == 1)
-            .filter_map(|a| match &a.segmentation {
-                Segmentation::Rle(r) => json_to_mask(r).ok(),
-                _ => None,
-            })
-            .fold(Mask::empty(info.width, info.height), |a, c| a.or(&c));
-        let scored = dets.get(&info.id).map_or(&[][..], |d| &d[..]);
-        fps.add(scored, &gts, &crowd);
-        let dets: Vec<&Mask> = scored.iter().map(|d| &d.1).collect();
+        fps.add(dets, &ious, &crowd);
         let all = gts
             .iter()
             .fold(Mask::empty(info.width, info.height), |a, g| a.or(&g.0));
-        for (g, visible) in &gts {
-            let best = dets
+        for ((g, visible), row) in gts.iter().zip(&ious) {
+            let best = row
                 .iter()
-                .map(|&d| (g.iou(d), d))
+                .zip(dets)
+                .map(|(&iou, d)| (iou, &d.1))
                 .max_by(|a, b| a.0.total_cmp(&b.0));
             let iou = best.map_or(0.0, |b| b.0);
             buckets[(iou >= 0.25) as usize + (iou >= 0.5) as usize + (iou >= 0.75) as usize] += 1;
@@ -140,25 +129,25 @@ struct FalsePositives {
 }
 
 impl FalsePositives {
-    fn add(&mut self, dets: &[(f64, Mask)], gts: &[(Mask, Option<f64>)], crowd: &Mask) {
-        let mut order: Vec<&(f64, Mask)> = dets.iter().collect();
-        order.sort_by(|a, b| b.0.total_cmp(&a.0));
-        let mut taken = vec![false; gts.len()];
+    fn add(&mut self, dets: &[(f64, Mask)], ious: &[Vec<f64>], crowd: &Mask) {
+        let mut order: Vec<usize> = (0..dets.len()).collect();
+        order.sort_by(|&a, &b| dets[b].0.total_cmp(&dets[a].0));
+        let mut taken = vec![false; ious.len()];
         let mut kinds = Vec::new();
-        for (_, d) in order {
-            let ious: Vec<f64> = gts.iter().map(|g| g.0.iou(d)).collect();
-            let free = (0..gts.len())
-                .filter(|&i| !taken[i] && ious[i] >= 0.5)
-                .max_by(|&a, &b| ious[a].total_cmp(&ious[b]));
-            if let Some(i) = free {
-                taken[i] = true;
+        for d in order {
+            let free = (0..ious.len())
+                .filter(|&g| !taken[g] && ious[g][d] >= 0.5)
+                .max_by(|&a, &b| ious[a][d].total_cmp(&ious[b][d]));
+            if let Some(g) = free {
+                taken[g] = true;
                 kinds.push(None);
                 continue;
             }
-            if d.intersection_area(crowd) * 2 >= d.area() {
+            let mask = &dets[d].1;
+            if mask.intersection_area(crowd) * 2 >= mask.area() {
                 continue;
             }
-            let best = ious.iter().copied().fold(0.0, f64::max);
+            let best = ious.iter().map(|row| row[d]).fold(0.0, f64::max);
             kinds.push(Some(if best >= 0.5 {
                 0
             } else if best >= 0.25 {
@@ -191,6 +180,20 @@ impl FalsePositives {
             self.hits
         );
     }
+}
+
+/// The masks of image `image_id`'s annotations that are crowd regions or
+/// not, with their visible fractions.
+fn annotated(ds: &DatasetDir, image_id: u64, crowd: bool) -> Vec<(Mask, Option<f64>)> {
+    ds.coco
+        .annotations
+        .iter()
+        .filter(|a| a.image_id == image_id && (a.iscrowd == 1) == crowd)
+        .filter_map(|a| match &a.segmentation {
+            Segmentation::Rle(r) => json_to_mask(r).ok().map(|m| (m, a.visible_fraction)),
+            _ => None,
+        })
+        .collect()
 }
 
 /// Lower edges of the visible-fraction bands (synth marks instances under
