@@ -7,7 +7,7 @@
 # Usage: P=path/to/partseg tools/finish.sh RUN OBJ SHIPPED [ROOT]
 set -euo pipefail
 P=${P:-target/release/partseg}
-run=$1 obj=$2 shipped=$3
+run=${1:?usage: tools/finish.sh RUN OBJ SHIPPED [ROOT]} obj=${2:?OBJ missing} shipped=${3:?SHIPPED missing}
 data=${4:-/tmp}/$obj
 objects=()
 [ "$obj" = mix ] || objects=(--objects "$obj")

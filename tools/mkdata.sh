@@ -9,7 +9,7 @@
 # Usage: [TRAIN_PER_SCENE=A-B] P=path/to/partseg tools/mkdata.sh OBJ [ROOT]
 set -euo pipefail
 P=${P:-target/release/partseg}
-obj=$1
+obj=${1:?usage: tools/mkdata.sh OBJ [ROOT]}
 out=${2:-/tmp}/$obj
 if [ "$obj" = mix ]; then
     sel=(--objects t-screw,wrench,tri-sleeve,l-connector,valve,handle --mixed)
