@@ -15,6 +15,7 @@ use crate::siblings::SiblingMap;
 use burn::tensor::activation::{sigmoid, softmax};
 use burn::tensor::{Device, Tensor};
 use partseg_core::rbox::{decode_deltas, nms, RBox};
+use rayon::prelude::*;
 use std::borrow::Cow;
 
 /// One detected part.
@@ -125,28 +126,39 @@ pub fn detect(
     only: Option<&[usize]>,
 ) -> Vec<PartDetection> {
     let device = net.box_head_device();
-    let (feats, fine) = net
-        .backbone
-        .forward_fine(padded(pixels, width, height, &device));
-    // Proposals and the CPU copies of the feature maps side by side.
-    let (props, image) = rayon::join(
-        || RpnLazy::new(net, &feats).proposals(cfg),
-        || Maps::new(cfg, &feats, &fine),
+    // The mirrors' backbones run beside the image's backbone, RPN and
+    // proposals: each stage alone leaves one core of two idle much of the
+    // time (the three levels' NMS, the norms, the copies to the CPU).
+    let flips = Flip::views(cfg.roi.flip_test, cfg.roi.flip_test_vertical);
+    let ((props, image), mirrors) = rayon::join(
+        || {
+            let (feats, fine) = net
+                .backbone
+                .forward_fine(padded(pixels, width, height, &device));
+            rayon::join(
+                || RpnLazy::new(net, &feats).proposals(cfg),
+                || Maps::new(cfg, &feats, &fine),
+            )
+        },
+        || {
+            flips[1..]
+                .par_iter()
+                .map(|&flip| {
+                    let seen = flip.pixels(pixels, width);
+                    let (feats, fine) = net
+                        .backbone
+                        .forward_fine(padded(&seen, width, height, &device));
+                    (flip, Maps::new(cfg, &feats, &fine))
+                })
+                .collect::<Vec<_>>()
+        },
     );
     if props.is_empty() {
         return Vec::new();
     }
-    let mut maps = vec![(Flip::NONE, image)];
-    for flip in Flip::views(cfg.roi.flip_test, cfg.roi.flip_test_vertical)
-        .into_iter()
-        .skip(1)
-    {
-        let seen = flip.pixels(pixels, width);
-        let (feats, fine) = net
-            .backbone
-            .forward_fine(padded(&seen, width, height, &device));
-        maps.push((flip, Maps::new(cfg, &feats, &fine)));
-    }
+    let maps = std::iter::once((Flip::NONE, image))
+        .chain(mirrors)
+        .collect();
     let views = Views {
         cfg,
         device,
@@ -330,25 +342,28 @@ fn box_outputs(
     boxes: &[RBox],
     classes: bool,
 ) -> (Vec<f32>, Vec<f32>) {
-    let (mut probs, mut deltas) = (Vec::new(), Vec::new());
-    for view in &views.maps {
-        let out = net
-            .box_head
-            .forward(views.pool(view, boxes, views.cfg.roi.box_pool));
-        let mut d = floats(out.deltas);
-        view.0.undo_deltas(&mut d);
-        if classes {
-            probs.push(floats(softmax(out.class_logits, 1)));
-        }
-        deltas.push(d);
-    }
+    let outs: Vec<(Option<Vec<f32>>, Vec<f32>)> = views
+        .maps
+        .par_iter()
+        .map(|view| {
+            let out = net
+                .box_head
+                .forward(views.pool(view, boxes, views.cfg.roi.box_pool));
+            let mut d = floats(out.deltas);
+            view.0.undo_deltas(&mut d);
+            let p = classes.then(|| floats(softmax(out.class_logits, 1)));
+            (p, d)
+        })
+        .collect();
+    let (probs, deltas): (Vec<_>, Vec<_>) = outs.into_iter().unzip();
+    let probs = probs.into_iter().flatten().collect();
     (mean(probs), mean(deltas))
 }
 
 /// Mask probabilities on the mask frames `mboxes`, averaged over the views.
 fn mask_outputs(net: &PartNet, views: &Views, mboxes: &[RBox], classes: &[usize]) -> Vec<f32> {
     let cfg = views.cfg;
-    let outs = views.maps.iter().map(|view| {
+    let outs = views.maps.par_iter().map(|view| {
         let pooled = views.pool(view, mboxes, cfg.roi.mask_pool);
         let mut p = mask_probs(net, pooled, views.pool_fine(view, mboxes), classes);
         view.0.undo_grids(&mut p, cfg.roi.mask_side());
@@ -368,20 +383,27 @@ struct Corr {
 /// averaged over the views.
 fn corr_outputs(net: &PartNet, views: &Views, boxes: &[RBox], ctx: &[RBox]) -> Corr {
     let (size, g) = (views.cfg.roi.box_pool, views.cfg.roi.corr_grid);
+    let outs: Vec<[Vec<f32>; 3]> = views
+        .maps
+        .par_iter()
+        .map(|view| {
+            let c = net
+                .corr_head
+                .forward(views.pool(view, boxes, size), views.pool(view, ctx, size));
+            let (mut cu, mut cp, mut co) = (
+                floats(c.u),
+                floats(sigmoid(c.sibling_logits)),
+                floats(c.sibling_offsets),
+            );
+            let flip = view.0;
+            flip.undo_vectors(&mut cu);
+            flip.undo_grids(&mut cp, g);
+            flip.undo_cell_vectors(&mut co, g);
+            [cu, cp, co]
+        })
+        .collect();
     let (mut u, mut sib_p, mut sib_off) = (Vec::new(), Vec::new(), Vec::new());
-    for view in &views.maps {
-        let c = net
-            .corr_head
-            .forward(views.pool(view, boxes, size), views.pool(view, ctx, size));
-        let (mut cu, mut cp, mut co) = (
-            floats(c.u),
-            floats(sigmoid(c.sibling_logits)),
-            floats(c.sibling_offsets),
-        );
-        let flip = view.0;
-        flip.undo_vectors(&mut cu);
-        flip.undo_grids(&mut cp, g);
-        flip.undo_cell_vectors(&mut co, g);
+    for [cu, cp, co] in outs {
         u.push(cu);
         sib_p.push(cp);
         sib_off.push(co);
