@@ -1,0 +1,39 @@
+"""A training set of two densities: scenes 0-199 of A and 200-399 of B
+(two `train` folders of tools/mkdata.sh, 400 decoupled scenes each) in a
+new dataset folder OUT, with image and annotation ids numbered afresh.
+The shipped T-screw model's training set (docs/experiments.md, session 46):
+    python3 tools/mixtrain.py /tmp/t-screw/train /tmp/dense/t-screw/train /tmp/mixd/t-screw/train
+Usage: python3 tools/mixtrain.py A B OUT"""
+import json
+import os
+import shutil
+import sys
+
+if len(sys.argv) != 4:
+    sys.exit(__doc__.splitlines()[-1])
+a, b, out = sys.argv[1:4]
+os.makedirs(out + "/images")
+merged = {"images": [], "annotations": [], "categories": None}
+for src, lo, hi in [(a, 0, 200), (b, 200, 400)]:
+    d = json.load(open(src + "/annotations.json"))
+    if merged["categories"] not in (None, d["categories"]):
+        sys.exit(f"{src}: categories differ from {a}'s")
+    merged["categories"] = d["categories"]
+    if len(d["images"]) < hi:
+        sys.exit(f"{src}: {len(d['images'])} scenes, {hi} needed")
+    new_id = {}
+    for im in d["images"][lo:hi]:
+        new_id[im["id"]] = len(merged["images"]) + 1
+        merged["images"].append(dict(im, id=new_id[im["id"]]))
+        shutil.copy(f"{src}/images/{im['file_name']}", f"{out}/images/{im['file_name']}")
+    for an in d["annotations"]:
+        if an["image_id"] in new_id:
+            n = len(merged["annotations"]) + 1
+            merged["annotations"].append(dict(an, id=n, image_id=new_id[an["image_id"]]))
+names = [im["file_name"] for im in merged["images"]]
+if len(set(names)) != len(names):
+    sys.exit("two scenes share a file name")
+with open(out + "/annotations.json.tmp", "w") as f:
+    json.dump(merged, f)
+os.replace(out + "/annotations.json.tmp", out + "/annotations.json")
+print(len(merged["images"]), "scenes,", len(merged["annotations"]), "annotations")
