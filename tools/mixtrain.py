@@ -12,8 +12,11 @@ import sys
 if len(sys.argv) != 4:
     sys.exit(__doc__.splitlines()[-1])
 a, b, out = sys.argv[1:4]
-os.makedirs(out + "/images")
+if os.path.exists(out):
+    sys.exit(f"{out}: already exists")
+# Everything is checked before anything is written.
 merged = {"images": [], "annotations": [], "categories": None}
+copies = []
 for src, lo, hi in [(a, 0, 200), (b, 200, 400)]:
     d = json.load(open(src + "/annotations.json"))
     if merged["categories"] not in (None, d["categories"]):
@@ -25,7 +28,7 @@ for src, lo, hi in [(a, 0, 200), (b, 200, 400)]:
     for im in d["images"][lo:hi]:
         new_id[im["id"]] = len(merged["images"]) + 1
         merged["images"].append(dict(im, id=new_id[im["id"]]))
-        shutil.copy(f"{src}/images/{im['file_name']}", f"{out}/images/{im['file_name']}")
+        copies.append(f"{src}/images/{im['file_name']}")
     for an in d["annotations"]:
         if an["image_id"] in new_id:
             n = len(merged["annotations"]) + 1
@@ -33,7 +36,13 @@ for src, lo, hi in [(a, 0, 200), (b, 200, 400)]:
 names = [im["file_name"] for im in merged["images"]]
 if len(set(names)) != len(names):
     sys.exit("two scenes share a file name")
-with open(out + "/annotations.json.tmp", "w") as f:
+# Written beside OUT, then renamed: no half-written dataset.
+tmp = out + ".tmp"
+shutil.rmtree(tmp, ignore_errors=True)
+os.makedirs(tmp + "/images")
+for path, name in zip(copies, names):
+    shutil.copy(path, f"{tmp}/images/{name}")
+with open(tmp + "/annotations.json", "w") as f:
     json.dump(merged, f)
-os.replace(out + "/annotations.json.tmp", out + "/annotations.json")
+os.rename(tmp, out)
 print(len(merged["images"]), "scenes,", len(merged["annotations"]), "annotations")

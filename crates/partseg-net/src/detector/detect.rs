@@ -268,6 +268,14 @@ struct Views<'a> {
 }
 
 impl Views<'_> {
+    /// `f` of every view, the views side by side and the results in the
+    /// views' order (the image's first), so that [`mean`] sums as one view
+    /// after another would: one view's head keeps about one core of two
+    /// busy.
+    fn each<T: Send>(&self, f: impl Fn(&(Flip, Maps)) -> T + Sync + Send) -> Vec<T> {
+        self.maps.par_iter().map(f).collect()
+    }
+
     /// RoIAlign, from a view's `maps`, of `boxes` as `flip` sees them.
     fn pool(&self, (flip, maps): &(Flip, Maps), boxes: &[RBox], size: usize) -> Tensor<4> {
         let op = RoiAlignRotated {
@@ -342,34 +350,37 @@ fn box_outputs(
     boxes: &[RBox],
     classes: bool,
 ) -> (Vec<f32>, Vec<f32>) {
-    let outs: Vec<(Option<Vec<f32>>, Vec<f32>)> = views
-        .maps
-        .par_iter()
-        .map(|view| {
+    // Without `classes` each view gives no probabilities, and their mean
+    // is empty.
+    let (probs, deltas) = views
+        .each(|view| {
             let out = net
                 .box_head
                 .forward(views.pool(view, boxes, views.cfg.roi.box_pool));
             let mut d = floats(out.deltas);
             view.0.undo_deltas(&mut d);
-            let p = classes.then(|| floats(softmax(out.class_logits, 1)));
+            let p = if classes {
+                floats(softmax(out.class_logits, 1))
+            } else {
+                Vec::new()
+            };
             (p, d)
         })
-        .collect();
-    let (probs, deltas): (Vec<_>, Vec<_>) = outs.into_iter().unzip();
-    let probs = probs.into_iter().flatten().collect();
+        .into_iter()
+        .unzip();
     (mean(probs), mean(deltas))
 }
 
 /// Mask probabilities on the mask frames `mboxes`, averaged over the views.
 fn mask_outputs(net: &PartNet, views: &Views, mboxes: &[RBox], classes: &[usize]) -> Vec<f32> {
     let cfg = views.cfg;
-    let outs = views.maps.par_iter().map(|view| {
+    let outs = views.each(|view| {
         let pooled = views.pool(view, mboxes, cfg.roi.mask_pool);
         let mut p = mask_probs(net, pooled, views.pool_fine(view, mboxes), classes);
         view.0.undo_grids(&mut p, cfg.roi.mask_side());
         p
     });
-    mean(outs.collect())
+    mean(outs)
 }
 
 /// The correlation head's outputs for the kept parts.
@@ -383,25 +394,21 @@ struct Corr {
 /// averaged over the views.
 fn corr_outputs(net: &PartNet, views: &Views, boxes: &[RBox], ctx: &[RBox]) -> Corr {
     let (size, g) = (views.cfg.roi.box_pool, views.cfg.roi.corr_grid);
-    let outs: Vec<[Vec<f32>; 3]> = views
-        .maps
-        .par_iter()
-        .map(|view| {
-            let c = net
-                .corr_head
-                .forward(views.pool(view, boxes, size), views.pool(view, ctx, size));
-            let (mut cu, mut cp, mut co) = (
-                floats(c.u),
-                floats(sigmoid(c.sibling_logits)),
-                floats(c.sibling_offsets),
-            );
-            let flip = view.0;
-            flip.undo_vectors(&mut cu);
-            flip.undo_grids(&mut cp, g);
-            flip.undo_cell_vectors(&mut co, g);
-            [cu, cp, co]
-        })
-        .collect();
+    let outs = views.each(|view| {
+        let c = net
+            .corr_head
+            .forward(views.pool(view, boxes, size), views.pool(view, ctx, size));
+        let (mut cu, mut cp, mut co) = (
+            floats(c.u),
+            floats(sigmoid(c.sibling_logits)),
+            floats(c.sibling_offsets),
+        );
+        let flip = view.0;
+        flip.undo_vectors(&mut cu);
+        flip.undo_grids(&mut cp, g);
+        flip.undo_cell_vectors(&mut co, g);
+        [cu, cp, co]
+    });
     let (mut u, mut sib_p, mut sib_off) = (Vec::new(), Vec::new(), Vec::new());
     for [cu, cp, co] in outs {
         u.push(cu);
