@@ -18,7 +18,10 @@ if os.path.exists(out):
 merged = {"images": [], "annotations": [], "categories": None}
 copies = []
 for src, lo, hi in [(a, 0, 200), (b, 200, 400)]:
-    d = json.load(open(src + "/annotations.json"))
+    try:
+        d = json.load(open(src + "/annotations.json"))
+    except (OSError, ValueError) as e:
+        sys.exit(f"{src}/annotations.json: {e}")
     if merged["categories"] not in (None, d["categories"]):
         sys.exit(f"{src}: categories differ from {a}'s")
     merged["categories"] = d["categories"]
@@ -36,6 +39,9 @@ for src, lo, hi in [(a, 0, 200), (b, 200, 400)]:
 names = [im["file_name"] for im in merged["images"]]
 if len(set(names)) != len(names):
     sys.exit("two scenes share a file name")
+missing = [p for p in copies if not os.path.isfile(p)]
+if missing:
+    sys.exit(f"{missing[0]}: no such image ({len(missing)} missing)")
 # Written beside OUT, then renamed: no half-written dataset.
 tmp = out + ".tmp"
 shutil.rmtree(tmp, ignore_errors=True)
