@@ -173,6 +173,27 @@ pub struct RoiConfig {
     /// saved before the field have none.
     #[serde(default)]
     pub mask_margin: f64,
+    /// The box head, and the correlation head's input of the part itself,
+    /// pool the box grown on every side by this fraction of its √(wh)
+    /// ([`crate::detector::box_frame`]); the box deltas stay those of the
+    /// box. A 6-px shaft or bar spans under two cells of the stride-4 map,
+    /// so its 7×7 pooling resamples those cells seven times across, and
+    /// a part cut by the bar over it shows nothing of where the cut is:
+    /// the grown frame shows the edge of the occluder and the part's
+    /// surroundings at no extra cost. A training setting (the heads learn
+    /// on their frame). Session 48, the T-screw's shipped recipe (two
+    /// densities, 256 RoIs, 13500 steps) with 0.25: ahead on the 12
+    /// validation scenes at 13 of 14 validations (the end 0.932 / 0.809
+    /// against 0.918 / 0.765), but tuned, AP50 / AP75 / mIoU on val40
+    /// 0.920 / 0.810 / 0.829 against 0.918 / 0.806 / 0.838, test 0.917 /
+    /// 0.801 / 0.835 against 0.929 / 0.803 / 0.846, fresh 0.910 / 0.787 /
+    /// 0.822 against 0.920 / 0.786 / 0.831; `--example part_ap` on val40
+    /// found the same share of parts at mask IoU 0.5 (bars 0.936, the
+    /// T-bars 0.916 against 0.914) and fewer at 0.75 (bars 0.814 against
+    /// 0.837): the coarser bins cost precision and found no more parts.
+    /// So the presets keep 0. Models saved before the field have none.
+    #[serde(default)]
+    pub box_margin: f64,
     /// Test-time flip: the RoI heads also run on the image's mirror, each
     /// RoI's class probabilities, box deltas, mask, u and sibling map the
     /// mean of the two views' ([`crate::mirror`]); the proposals are the
@@ -492,6 +513,7 @@ impl NetConfig {
                 mask_pool: 14,
                 mask_up: one(),
                 mask_margin: 0.0,
+                box_margin: 0.0,
                 flip_test: false,
                 flip_test_vertical: false,
                 mask_fine: false,
@@ -644,6 +666,7 @@ impl NetConfig {
         );
         for (name, v) in [
             ("roi.mask_margin", r.mask_margin),
+            ("roi.box_margin", r.box_margin),
             ("roi.sibling_weight", r.sibling_weight),
             ("roi.aggregate_eps", r.aggregate_eps),
             ("roi.corr_context", r.corr_context),

@@ -4,7 +4,7 @@
 //! correlation heads on the kept parts, every head averaged over the
 //! test-time views ([`crate::mirror`]).
 
-use super::{context_box, fine_op, floats, mask_box, normalise, pool_cpu, tensor};
+use super::{box_frame, context_box, fine_op, floats, mask_box, normalise, pool_cpu, tensor};
 use crate::config::{NetConfig, ROI_BOX_WEIGHTS};
 use crate::frame;
 use crate::mirror::Flip;
@@ -294,6 +294,11 @@ impl Views<'_> {
         )
     }
 
+    /// The frames the box head pools for `boxes` ([`box_frame`]).
+    fn box_frames(&self, boxes: &[RBox]) -> Vec<RBox> {
+        boxes.iter().map(|b| box_frame(self.cfg, b)).collect()
+    }
+
     /// The fine stage pooled on mask frames `boxes` (see [`Views::pool`]).
     fn pool_fine(&self, (flip, maps): &(Flip, Maps), boxes: &[RBox]) -> Option<Tensor<4>> {
         let fine = maps.fine.as_ref()?;
@@ -352,11 +357,12 @@ fn box_outputs(
 ) -> (Vec<f32>, Vec<f32>) {
     // Without `classes` each view gives no probabilities, and their mean
     // is empty.
+    let frames = views.box_frames(boxes);
     let (probs, deltas) = views
         .each(|view| {
             let out = net
                 .box_head
-                .forward(views.pool(view, boxes, views.cfg.roi.box_pool));
+                .forward(views.pool(view, &frames, views.cfg.roi.box_pool));
             let mut d = floats(out.deltas);
             view.0.undo_deltas(&mut d);
             let p = if classes {
@@ -394,10 +400,11 @@ struct Corr {
 /// averaged over the views.
 fn corr_outputs(net: &PartNet, views: &Views, boxes: &[RBox], ctx: &[RBox]) -> Corr {
     let (size, g) = (views.cfg.roi.box_pool, views.cfg.roi.corr_grid);
+    let frames = views.box_frames(boxes);
     let outs = views.each(|view| {
         let c = net
             .corr_head
-            .forward(views.pool(view, boxes, size), views.pool(view, ctx, size));
+            .forward(views.pool(view, &frames, size), views.pool(view, ctx, size));
         let (mut cu, mut cp, mut co) = (
             floats(c.u),
             floats(sigmoid(c.sibling_logits)),
@@ -597,5 +604,44 @@ mod tests {
             .remove("mask_score_power");
         let old: NetConfig = serde_json::from_value(json).unwrap();
         assert_eq!(old.roi.mask_score_power, 2.0);
+    }
+
+    /// The box and correlation heads read the frame grown by
+    /// `roi.box_margin`: with a margin they give, for the same boxes, what
+    /// no margin gives on the grown boxes, and not what it gives on the
+    /// boxes themselves.
+    #[test]
+    fn box_margin_pools_the_grown_frame() {
+        let d = Device::flex();
+        let mut cfg = NetConfig::preset("tiny", 2, 3).unwrap();
+        let net = PartNet::new(&cfg, &d);
+        let x = Tensor::random(
+            [1, 1, 96, 128],
+            burn::tensor::Distribution::Normal(0.0, 1.0),
+            &d,
+        );
+        let (feats, fine) = net.backbone.forward_fine(x);
+        let boxes = [
+            RBox::new(40.0, 30.0, 30.0, 8.0, 20.0),
+            RBox::new(80.0, 60.0, 20.0, 20.0, -45.0),
+        ];
+        let ctx: Vec<RBox> = boxes.iter().map(|b| context_box(&cfg, b)).collect();
+        let heads = |cfg: &NetConfig, boxes: &[RBox]| {
+            let views = Views {
+                cfg,
+                device: d.clone(),
+                maps: vec![(Flip::NONE, Maps::new(cfg, &feats, &fine))],
+                size: (128.0, 96.0),
+            };
+            let (probs, deltas) = box_outputs(&net, &views, boxes, true);
+            (probs, deltas, corr_outputs(&net, &views, boxes, &ctx).u)
+        };
+        let plain = heads(&cfg, &boxes);
+        cfg.roi.box_margin = 0.25;
+        let frames = boxes.map(|b| box_frame(&cfg, &b));
+        let with_margin = heads(&cfg, &boxes);
+        cfg.roi.box_margin = 0.0;
+        assert_eq!(with_margin, heads(&cfg, &frames));
+        assert_ne!(with_margin, plain);
     }
 }

@@ -6,7 +6,9 @@
 //! `roi.positive_fraction` of them positive); the mask head trains on the
 //! first `roi.mask_rois_per_image` positives, the correlation head on all.
 
-use super::{context_box, fine_op, floats, ints, mask_box, pool, tensor, GtPart, TrainImage};
+use super::{
+    box_frame, context_box, fine_op, floats, ints, mask_box, pool, tensor, GtPart, TrainImage,
+};
 use crate::config::{NetConfig, ROI_BOX_WEIGHTS, RPN_BOX_WEIGHTS};
 use crate::frame;
 use crate::losses::{bce_with_logits, cross_entropy, smooth_l1};
@@ -239,13 +241,8 @@ pub fn train_loss(
         );
         let t = roi_targets(cfg, &props, &im.parts, rng);
         let fb: Vec<Tensor<4>> = feats.iter().map(|f| f.clone().narrow(0, b, 1)).collect();
-        box_pooled.push(pool(
-            &fb,
-            &strides,
-            cfg.roi.pool_canonical,
-            &t.boxes,
-            box_op,
-        ));
+        let frames: Vec<RBox> = t.boxes.iter().map(|b| box_frame(cfg, b)).collect();
+        box_pooled.push(pool(&fb, &strides, cfg.roi.pool_canonical, &frames, box_op));
         let ctx: Vec<RBox> = t
             .positives
             .iter()

@@ -172,7 +172,19 @@ fn fine_op(cfg: &NetConfig) -> RoiAlignRotated {
 /// [`crate::config::RoiConfig::mask_margin`] · √(wh), so that a box a
 /// little short of its part does not cut the part's mask.
 pub fn mask_box(cfg: &NetConfig, b: &RBox) -> RBox {
-    let pad = 2.0 * cfg.roi.mask_margin * (b.w * b.h).sqrt();
+    grown(b, cfg.roi.mask_margin)
+}
+
+/// The frame the box head pools for part box `b`: `b` grown on every side
+/// by [`crate::config::RoiConfig::box_margin`] · √(wh), so that the head
+/// sees the part's surroundings.
+pub fn box_frame(cfg: &NetConfig, b: &RBox) -> RBox {
+    grown(b, cfg.roi.box_margin)
+}
+
+/// `b` grown on every side by `margin` · √(wh), turned like `b`.
+fn grown(b: &RBox, margin: f64) -> RBox {
+    let pad = 2.0 * margin * (b.w * b.h).sqrt();
     RBox::new(b.cx, b.cy, b.w + pad, b.h + pad, b.angle)
 }
 
@@ -247,6 +259,21 @@ mod tests {
             "{m:?}"
         );
         cfg.roi.mask_margin = 0.0;
+        assert_eq!(mask_box(&cfg, &b), b);
+    }
+
+    #[test]
+    fn box_frame_grows_by_its_own_margin_only() {
+        let mut cfg = NetConfig::preset("default", 1, 2).unwrap();
+        let b = RBox::new(100.0, 50.0, 60.0, 15.0, 30.0);
+        assert_eq!(box_frame(&cfg, &b), b, "the presets pool the box itself");
+        cfg.roi.box_margin = 0.25;
+        let f = box_frame(&cfg, &b);
+        // 7.5 px more on each side; the mask frame keeps its own margin.
+        assert_eq!(
+            (f.cx, f.cy, f.w, f.h, f.angle),
+            (100.0, 50.0, 75.0, 30.0, 30.0)
+        );
         assert_eq!(mask_box(&cfg, &b), b);
     }
 }
