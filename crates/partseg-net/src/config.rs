@@ -36,6 +36,15 @@ pub struct NetConfig {
     /// 0.592 (both tuned), and ships; one run, within what two runs of
     /// one recipe have differed by, so the presets keep 256.
     pub train_size: usize,
+    /// Box targets: the complete part's rotated box (the annotation's
+    /// `rbox`, of the amodal part where synth knew it) instead of the box
+    /// of its visible pixels. A part that a neighbour lying over it cuts
+    /// in pieces, or whose end it hides, is then boxed as one whole, as
+    /// when nothing covers it, and its mask (still the visible pixels) is
+    /// read in the frame of the whole part. Presets false; models saved
+    /// before the field have none.
+    #[serde(default)]
+    pub complete_boxes: bool,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -540,6 +549,7 @@ impl NetConfig {
             num_classes,
             max_parts,
             train_size: 256,
+            complete_boxes: false,
         };
         match name {
             "default" => {}

@@ -7,7 +7,10 @@
 //! multiple of 90° and a flip (exact for masks, boxes and offsets), and
 //! photometric jitter (gain, bias, gamma, Gaussian noise). A part keeps
 //! being a target only while at least half of its visible pixels stay in
-//! the crop.
+//! the crop. Its box target is the box of what stays visible in the crop,
+//! or the view of its complete box
+//! ([`crate::config::NetConfig::complete_boxes`]), which the crop does not
+//! cut either.
 
 use crate::detector::{normalise, GtPart, TrainImage};
 use anyhow::{bail, Context, Result};
@@ -26,6 +29,9 @@ use std::sync::mpsc::{sync_channel, Receiver};
 pub struct Scene {
     pub image: image::GrayImage,
     pub parts: Vec<GtPart>,
+    /// The complete part's rotated box of each of `parts` (the
+    /// annotation's `rbox`).
+    pub complete: Vec<RBox>,
 }
 
 /// A dataset loaded for training.
@@ -64,7 +70,7 @@ pub fn load_train_set(dir: &Path) -> Result<TrainSet> {
     classes.sort_by_key(|c| c.id);
     let class_of: HashMap<u64, usize> =
         classes.iter().enumerate().map(|(i, c)| (c.id, i)).collect();
-    let mut by_image: HashMap<u64, Vec<GtPart>> = HashMap::new();
+    let mut by_image: HashMap<u64, Vec<(GtPart, RBox)>> = HashMap::new();
     let mut class_parts = vec![1; classes.len()];
     let mut with_parts = 0;
     for a in &ds.coco.annotations {
@@ -84,7 +90,8 @@ pub fn load_train_set(dir: &Path) -> Result<TrainSet> {
                 )
             })?;
             if let Some(g) = gt_part(mask, class, p.u, p.v.clone()) {
-                by_image.entry(a.image_id).or_default().push(g);
+                let complete = RBox::from_array(p.rbox);
+                by_image.entry(a.image_id).or_default().push((g, complete));
             }
         }
     }
@@ -97,9 +104,15 @@ pub fn load_train_set(dir: &Path) -> Result<TrainSet> {
     let mut scenes = Vec::new();
     for info in &ds.coco.images {
         let image = fsio::load_gray(&ds.image_path(info))?;
+        let (parts, complete) = by_image
+            .remove(&info.id)
+            .unwrap_or_default()
+            .into_iter()
+            .unzip();
         scenes.push(Scene {
             image,
-            parts: by_image.remove(&info.id).unwrap_or_default(),
+            parts,
+            complete,
         });
     }
     Ok(TrainSet {
@@ -159,6 +172,26 @@ impl View {
         }
     }
 
+    /// A point in source image coordinates (pixel centres at +0.5) →
+    /// output coordinates: [`View::target`] on the continuous plane.
+    fn point(&self, (x, y): (f64, f64)) -> (f64, f64) {
+        let s = self.s as f64;
+        let (mut x, mut y) = (x - self.x0 as f64, y - self.y0 as f64);
+        for _ in 0..self.rot {
+            (x, y) = (y, s - x);
+        }
+        if self.flip {
+            x = s - x;
+        }
+        (x, y)
+    }
+
+    /// The view of box `b`, in canonical form; not clipped to the crop.
+    fn rbox(&self, b: &RBox) -> RBox {
+        let corners = b.corners().map(|c| self.point(c));
+        RBox::min_area_of_points(&corners).unwrap_or(*b)
+    }
+
     /// Source pixel → output pixel (the inverse of [`View::source`]).
     fn target(&self, x: i64, y: i64) -> (i64, i64) {
         let s = self.s;
@@ -216,8 +249,9 @@ fn jitter(rng: &mut impl Rng) -> [u8; 256] {
     })
 }
 
-/// An augmented `size × size` training sample of `scene` (see module docs).
-pub fn augment(scene: &Scene, size: usize, rng: &mut impl Rng) -> TrainImage {
+/// An augmented `size × size` training sample of `scene` (see module docs),
+/// whose box targets are the complete parts' with `complete_boxes`.
+pub fn augment(scene: &Scene, size: usize, complete_boxes: bool, rng: &mut impl Rng) -> TrainImage {
     let (w, h) = (scene.image.width() as i64, scene.image.height() as i64);
     let s = size as i64;
     let x0 = if w > s { rng.gen_range(0..=w - s) } else { 0 };
@@ -247,14 +281,19 @@ pub fn augment(scene: &Scene, size: usize, rng: &mut impl Rng) -> TrainImage {
     let parts = scene
         .parts
         .iter()
-        .filter_map(|p| {
+        .zip(&scene.complete)
+        .filter_map(|(p, complete)| {
             let area = p.mask.area();
             let m = view.mask(&p.mask);
             if (m.area() as f64) < 0.5 * area as f64 {
                 return None;
             }
             let v = p.v.iter().map(|&v| view.vector(v)).collect();
-            gt_part(m, p.class, view.vector(view.cropped_u(&p.mask, p.u)), v)
+            let mut g = gt_part(m, p.class, view.vector(view.cropped_u(&p.mask, p.u)), v)?;
+            if complete_boxes {
+                g.rbox = view.rbox(complete);
+            }
+            Some(g)
         })
         .collect();
     TrainImage {
@@ -270,6 +309,7 @@ pub fn augment(scene: &Scene, size: usize, rng: &mut impl Rng) -> TrainImage {
 pub fn batches(
     scenes: std::sync::Arc<Vec<Scene>>,
     size: usize,
+    complete_boxes: bool,
     batch: usize,
     seed: u64,
 ) -> Receiver<Vec<TrainImage>> {
@@ -281,7 +321,7 @@ pub fn batches(
             let b: Vec<TrainImage> = (0..batch)
                 .map(|_| {
                     let sc = &scenes[rng.gen_range(0..scenes.len())];
-                    augment(sc, size, &mut rng)
+                    augment(sc, size, complete_boxes, &mut rng)
                 })
                 .collect();
             if tx.send(b).is_err() {
@@ -295,6 +335,7 @@ pub fn batches(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use rand::SeedableRng;
 
     #[test]
     fn views_move_masks_and_vectors_consistently() {
@@ -360,6 +401,69 @@ mod tests {
                     let (tx, ty) = view.target(x, y);
                     assert_eq!(view.source(tx, ty), (x, y));
                 }
+            }
+        }
+    }
+
+    #[test]
+    fn a_view_moves_a_box_as_it_moves_the_mask() {
+        // A slanted bar inside the crop: the view of its box is the box of
+        // its view, for every turn and flip.
+        let bar = Mask::from_fn(60, 50, Rect::new(0, 0, 60, 50), |x, y| {
+            let (x, y) = (x as f64 - 30.0, y as f64 - 24.0);
+            (0.8 * x + 0.6 * y).abs() < 9.0 && (-0.6 * x + 0.8 * y).abs() < 2.5
+        });
+        let b = RBox::min_area_of_mask(&bar).unwrap();
+        for rot in 0..4 {
+            for flip in [false, true] {
+                let view = View {
+                    x0: 7,
+                    y0: 3,
+                    s: 44,
+                    rot,
+                    flip,
+                };
+                let want = RBox::min_area_of_mask(&view.mask(&bar)).unwrap();
+                let got = view.rbox(&b);
+                let close = |a: f64, b: f64| (a - b).abs() < 1e-9;
+                assert!(
+                    close(got.cx, want.cx)
+                        && close(got.cy, want.cy)
+                        && close(got.w, want.w)
+                        && close(got.h, want.h)
+                        && partseg_core::rbox::iou(&got, &want) > 1.0 - 1e-9,
+                    "rot {rot} flip {flip}: {got:?} vs {want:?}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn complete_boxes_box_the_whole_part() {
+        // A 24×4 bar whose right half something hides: its visible box is
+        // 12×4, its complete box 24×4, and the target follows the setting.
+        let image = image::GrayImage::new(40, 40);
+        let seen = Mask::from_fn(40, 40, Rect::new(4, 10, 12, 4), |_, _| true);
+        let scene = Scene {
+            image,
+            parts: vec![gt_part(seen.clone(), 0, [6.0, 0.0], vec![]).unwrap()],
+            complete: vec![RBox::new(16.0, 12.0, 24.0, 4.0, 0.0)],
+        };
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        for (complete, want) in [(false, (12.0, 4.0)), (true, (24.0, 4.0))] {
+            for _ in 0..8 {
+                let im = augment(&scene, 40, complete, &mut rng);
+                let b = im.parts[0].rbox;
+                assert!(
+                    (b.w - want.0).abs() < 1e-9 && (b.h - want.1).abs() < 1e-9,
+                    "complete {complete}: {b:?}"
+                );
+                // The visible pixels lie in one half of the complete box.
+                let m = &im.parts[0].mask;
+                let (cx, cy) = m.centroid().unwrap();
+                let off = ((cx - b.cx).powi(2) + (cy - b.cy).powi(2)).sqrt();
+                let want_off = if complete { 6.0 } else { 0.0 };
+                assert!((off - want_off).abs() < 1e-9, "complete {complete}: {off}");
             }
         }
     }

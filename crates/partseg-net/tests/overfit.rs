@@ -95,7 +95,15 @@ fn scene() -> (Scene, Dataset) {
         annotations: anns,
         categories: vec![category()],
     };
-    (Scene { image, parts }, gt)
+    let complete = parts.iter().map(|p| p.rbox).collect();
+    (
+        Scene {
+            image,
+            parts,
+            complete,
+        },
+        gt,
+    )
 }
 
 fn category() -> Category {
@@ -235,7 +243,7 @@ fn a_fine_mask_head_trains_and_round_trips() {
     let device = Device::flex();
     let net = PartNet::new(&cfg, &Device::flex().autodiff());
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
-    let batch: Vec<_> = (0..2).map(|_| augment(&sc, 96, &mut rng)).collect();
+    let batch: Vec<_> = (0..2).map(|_| augment(&sc, 96, false, &mut rng)).collect();
     let (grads, _) = batch_gradients(&net, &cfg, &batch, &mut rng);
     let mut missing = Missing(&grads, 0, 0);
     net.visit(&mut missing);
@@ -339,7 +347,7 @@ fn batch_gradients_are_the_mean_of_each_images_gradients() {
     device.seed(3);
     let net = PartNet::new(&cfg, &device);
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
-    let batch: Vec<_> = (0..2).map(|_| augment(&sc, 96, &mut rng)).collect();
+    let batch: Vec<_> = (0..2).map(|_| augment(&sc, 96, false, &mut rng)).collect();
     let mut seeds = rng.clone();
     let (grads, parts) = batch_gradients(&net, &cfg, &batch, &mut rng);
     // The same losses one after the other, on the net itself.

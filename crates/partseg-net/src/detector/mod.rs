@@ -30,8 +30,9 @@ use partseg_core::rbox::RBox;
 /// A ground-truth part of a training image (image pixels, image axes).
 #[derive(Clone, Debug)]
 pub struct GtPart {
-    /// Rotated box of the part's visible pixels (what can be seen is what
-    /// the detector is trained to box).
+    /// The rotated box the detector is trained to draw: of the part's
+    /// visible pixels (what can be seen is what it boxes), or of the
+    /// complete part ([`crate::config::NetConfig::complete_boxes`]).
     pub rbox: RBox,
     /// Class index in `0..num_classes`.
     pub class: usize,
