@@ -41,8 +41,14 @@ pub struct NetConfig {
     /// of its visible pixels. A part that a neighbour lying over it cuts
     /// in pieces, or whose end it hides, is then boxed as one whole, as
     /// when nothing covers it, and its mask (still the visible pixels) is
-    /// read in the frame of the whole part. Presets false; models saved
-    /// before the field have none.
+    /// read in the frame of the whole part, where its shape sits as it
+    /// does on an unoccluded one. The valve with it (session 49, the
+    /// shipped valve's recipe and step count, 16338 steps) led the shipped
+    /// run's validation AP75 from step 10000 on (0.337 against 0.256 at
+    /// 14000) and, tuned, beat it on its 40 validation, 10 test and 20
+    /// fresh scenes alike: test 0.712 / 0.432 / 0.637 against 0.707 /
+    /// 0.406 / 0.629 (AP50 / AP75 / mIoU), and ships so. Presets false;
+    /// models saved before the field have none.
     #[serde(default)]
     pub complete_boxes: bool,
 }

@@ -337,28 +337,32 @@ mod tests {
     use super::*;
     use rand::SeedableRng;
 
+    /// The crop of side `s` at `(x0, y0)` in every turn and flip.
+    fn every_view(x0: i64, y0: i64, s: i64) -> impl Iterator<Item = View> {
+        (0..4).flat_map(move |rot| {
+            [false, true].map(move |flip| View {
+                x0,
+                y0,
+                s,
+                rot,
+                flip,
+            })
+        })
+    }
+
     #[test]
     fn views_move_masks_and_vectors_consistently() {
         // A pixel at (3, 1) with a vector pointing to pixel (7, 1) = (+4, 0).
         let m = Mask::from_fn(10, 10, Rect::new(0, 0, 10, 10), |x, y| (x, y) == (3, 1));
         let m2 = Mask::from_fn(10, 10, Rect::new(0, 0, 10, 10), |x, y| (x, y) == (7, 1));
-        for rot in 0..4 {
-            for flip in [false, true] {
-                let view = View {
-                    x0: 0,
-                    y0: 0,
-                    s: 10,
-                    rot,
-                    flip,
-                };
-                let a = view.mask(&m).centroid().unwrap();
-                let b = view.mask(&m2).centroid().unwrap();
-                let v = view.vector([4.0, 0.0]);
-                assert!(
-                    (b.0 - a.0 - v[0]).abs() < 1e-12 && (b.1 - a.1 - v[1]).abs() < 1e-12,
-                    "rot {rot} flip {flip}"
-                );
-            }
+        for view in every_view(0, 0, 10) {
+            let a = view.mask(&m).centroid().unwrap();
+            let b = view.mask(&m2).centroid().unwrap();
+            let v = view.vector([4.0, 0.0]);
+            assert!(
+                (b.0 - a.0 - v[0]).abs() < 1e-12 && (b.1 - a.1 - v[1]).abs() < 1e-12,
+                "{view:?}"
+            );
         }
         // One quarter turn: (x, y) ↦ (y, s − 1 − x) on pixels.
         let view = View {
@@ -381,26 +385,17 @@ mod tests {
             blob(Rect::new(30, 25, 20, 15)),
             blob(Rect::new(44, 0, 6, 8)),
         ];
-        for rot in 0..4 {
-            for flip in [false, true] {
-                let view = View {
-                    x0: 8,
-                    y0: 5,
-                    s: 30,
-                    rot,
-                    flip,
-                };
-                for m in &masks {
-                    let scan = Mask::from_fn(30, 30, Rect::new(0, 0, 30, 30), |x, y| {
-                        let (sx, sy) = view.source(x as i64, y as i64);
-                        m.get(sx, sy)
-                    });
-                    assert_eq!(view.mask(m), scan, "rot {rot} flip {flip} {:?}", m.window());
-                }
-                for (x, y) in [(8, 5), (37, 34), (20, 11)] {
-                    let (tx, ty) = view.target(x, y);
-                    assert_eq!(view.source(tx, ty), (x, y));
-                }
+        for view in every_view(8, 5, 30) {
+            for m in &masks {
+                let scan = Mask::from_fn(30, 30, Rect::new(0, 0, 30, 30), |x, y| {
+                    let (sx, sy) = view.source(x as i64, y as i64);
+                    m.get(sx, sy)
+                });
+                assert_eq!(view.mask(m), scan, "{view:?} {:?}", m.window());
+            }
+            for (x, y) in [(8, 5), (37, 34), (20, 11)] {
+                let (tx, ty) = view.target(x, y);
+                assert_eq!(view.source(tx, ty), (x, y));
             }
         }
     }
@@ -414,27 +409,18 @@ mod tests {
             (0.8 * x + 0.6 * y).abs() < 9.0 && (-0.6 * x + 0.8 * y).abs() < 2.5
         });
         let b = RBox::min_area_of_mask(&bar).unwrap();
-        for rot in 0..4 {
-            for flip in [false, true] {
-                let view = View {
-                    x0: 7,
-                    y0: 3,
-                    s: 44,
-                    rot,
-                    flip,
-                };
-                let want = RBox::min_area_of_mask(&view.mask(&bar)).unwrap();
-                let got = view.rbox(&b);
-                let close = |a: f64, b: f64| (a - b).abs() < 1e-9;
-                assert!(
-                    close(got.cx, want.cx)
-                        && close(got.cy, want.cy)
-                        && close(got.w, want.w)
-                        && close(got.h, want.h)
-                        && partseg_core::rbox::iou(&got, &want) > 1.0 - 1e-9,
-                    "rot {rot} flip {flip}: {got:?} vs {want:?}"
-                );
-            }
+        for view in every_view(7, 3, 44) {
+            let want = RBox::min_area_of_mask(&view.mask(&bar)).unwrap();
+            let got = view.rbox(&b);
+            let close = |a: f64, b: f64| (a - b).abs() < 1e-9;
+            assert!(
+                close(got.cx, want.cx)
+                    && close(got.cy, want.cy)
+                    && close(got.w, want.w)
+                    && close(got.h, want.h)
+                    && partseg_core::rbox::iou(&got, &want) > 1.0 - 1e-9,
+                "{view:?}: {got:?} vs {want:?}"
+            );
         }
     }
 
@@ -478,24 +464,15 @@ mod tests {
         let phi = Mask::from_fn(40, 40, image, |x, y| (x, y) == (25, 20));
         let (full, c) = (bar.centroid().unwrap(), phi.centroid().unwrap());
         let u = [c.0 - full.0, c.1 - full.1];
-        for rot in 0..4 {
-            for flip in [false, true] {
-                let view = View {
-                    x0: 10,
-                    y0: 0,
-                    s: 30,
-                    rot,
-                    flip,
-                };
-                let inside = view.mask(&bar).centroid().unwrap();
-                let u2 = view.vector(view.cropped_u(&bar, u));
-                let want = view.mask(&phi).centroid().unwrap();
-                let got = (inside.0 + u2[0], inside.1 + u2[1]);
-                assert!(
-                    (got.0 - want.0).abs() < 1e-9 && (got.1 - want.1).abs() < 1e-9,
-                    "rot {rot} flip {flip}: {got:?} vs {want:?}"
-                );
-            }
+        for view in every_view(10, 0, 30) {
+            let inside = view.mask(&bar).centroid().unwrap();
+            let u2 = view.vector(view.cropped_u(&bar, u));
+            let want = view.mask(&phi).centroid().unwrap();
+            let got = (inside.0 + u2[0], inside.1 + u2[1]);
+            assert!(
+                (got.0 - want.0).abs() < 1e-9 && (got.1 - want.1).abs() < 1e-9,
+                "{view:?}: {got:?} vs {want:?}"
+            );
         }
     }
 }
