@@ -47,8 +47,11 @@ pub struct NetConfig {
     /// run's validation AP75 from step 10000 on (0.337 against 0.256 at
     /// 14000) and, tuned, beat it on its 40 validation, 10 test and 20
     /// fresh scenes alike: test 0.712 / 0.432 / 0.637 against 0.707 /
-    /// 0.406 / 0.629 (AP50 / AP75 / mIoU), and ships so. Presets false;
-    /// models saved before the field have none.
+    /// 0.406 / 0.629 (AP50 / AP75 / mIoU), and ships so; so does the
+    /// T-screw's (its shipped recipe, 13500 steps): test 0.945 / 0.834 /
+    /// 0.851 against 0.929 / 0.803 / 0.846, level on its fresh scenes.
+    /// Presets false until the other objects are tried; models saved
+    /// before the field have none.
     #[serde(default)]
     pub complete_boxes: bool,
 }
