@@ -173,7 +173,7 @@ impl View {
     }
 
     /// A point in source image coordinates (pixel centres at +0.5) →
-    /// output coordinates: [`View::target`] on the continuous plane.
+    /// output coordinates.
     fn point(&self, (x, y): (f64, f64)) -> (f64, f64) {
         let s = self.s as f64;
         let (mut x, mut y) = (x - self.x0 as f64, y - self.y0 as f64);
@@ -192,17 +192,12 @@ impl View {
         RBox::min_area_of_points(&corners).unwrap_or(*b)
     }
 
-    /// Source pixel → output pixel (the inverse of [`View::source`]).
+    /// Source pixel → output pixel (the inverse of [`View::source`]): the
+    /// pixel whose centre [`View::point`] moves the source pixel's centre
+    /// to (exact: both centres are integers plus one half).
     fn target(&self, x: i64, y: i64) -> (i64, i64) {
-        let s = self.s;
-        let (mut x, mut y) = (x - self.x0, y - self.y0);
-        for _ in 0..self.rot {
-            (x, y) = (y, s - 1 - x);
-        }
-        if self.flip {
-            x = s - 1 - x;
-        }
-        (x, y)
+        let (x, y) = self.point((x as f64 + 0.5, y as f64 + 0.5));
+        ((x - 0.5).round() as i64, (y - 0.5).round() as i64)
     }
 
     /// The output window that source window `win` lands on, clipped to
