@@ -50,8 +50,12 @@ pub struct NetConfig {
     /// 0.406 / 0.629 (AP50 / AP75 / mIoU), and ships so; so does the
     /// T-screw's (its shipped recipe, 13500 steps): test 0.945 / 0.834 /
     /// 0.851 against 0.929 / 0.803 / 0.846, level on its fresh scenes.
-    /// Presets false until the other objects are tried; models saved
-    /// before the field have none.
+    /// It hurts the wrench (session 50, validation AP50 0.400 against
+    /// 0.541): its long handle's whole box must be guessed from the
+    /// fragment a pile leaves of it, and 0.39 of the handles got a mask
+    /// at IoU 0.5 against 0.64. The tri-sleeve ran level (val40 0.935 /
+    /// 0.780 against 0.946 / 0.781). So presets false, a per-model
+    /// choice; models saved before the field have none.
     #[serde(default)]
     pub complete_boxes: bool,
 }
