@@ -13,7 +13,10 @@
 //! octave and 15° steps would lift every catalog part's best anchor to a
 //! median of 0.71–0.79, but were measured worse: with 4× the anchors a step
 //! took 16% longer and, in a 12-minute run on the L-connector, part AP50
-//! reached 0.18 against 0.63 with these.
+//! reached 0.18 against 0.63 with these. A 1:8 ratio beside these three, for
+//! the wrench's handle, made steps about 40% slower and was level at the same
+//! steps (validation AP50 / AP75 0.529 / 0.245 against 0.541 / 0.225; session
+//! 51), so behind at the same time.
 
 use partseg_core::rbox::RBox;
 
