@@ -31,12 +31,24 @@ fn main() -> anyhow::Result<()> {
     }
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
     let batch: Vec<_> = (0..2)
-        .map(|i| augment(&set.scenes[i], cfg.train_size, cfg.complete_boxes, &mut rng))
+        .map(|i| {
+            augment(
+                &set.scenes[i],
+                cfg.train_size,
+                &cfg.complete_boxes,
+                &mut rng,
+            )
+        })
         .collect();
     let info = ModelInfo::new(cfg.clone(), set.classes.clone(), set.class_parts.clone());
     let mut tr = Trainer::new(info, TrainOptions::default(), &Device::flex());
     let t_aug = median_secs(3, || {
-        augment(&set.scenes[0], cfg.train_size, cfg.complete_boxes, &mut rng);
+        augment(
+            &set.scenes[0],
+            cfg.train_size,
+            &cfg.complete_boxes,
+            &mut rng,
+        );
     });
     let refs: Vec<_> = batch.iter().collect();
     let t_loss = median_secs(3, || {

@@ -55,9 +55,36 @@ pub struct NetConfig {
     /// fragment a pile leaves of it, and 0.39 of the handles got a mask
     /// at IoU 0.5 against 0.64. The tri-sleeve ran level (val40 0.935 /
     /// 0.780 against 0.946 / 0.781). So presets false, a per-model
-    /// choice; models saved before the field have none.
+    /// choice, and per class in a model of several (`[true, false, …]`
+    /// in class order), so that a mixed bin's model can box whole valves
+    /// and fragments of wrenches; models saved before the field have none.
     #[serde(default)]
-    pub complete_boxes: bool,
+    pub complete_boxes: PerClass,
+}
+
+/// A switch for every class at once (`true`) or for each (`[true, false]`,
+/// in the model's class order).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum PerClass {
+    All(bool),
+    Each(Vec<bool>),
+}
+
+impl Default for PerClass {
+    fn default() -> Self {
+        PerClass::All(false)
+    }
+}
+
+impl PerClass {
+    /// Whether the switch is on for class `class`.
+    pub fn on(&self, class: usize) -> bool {
+        match self {
+            PerClass::All(on) => *on,
+            PerClass::Each(each) => each.get(class).copied().unwrap_or(false),
+        }
+    }
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -562,7 +589,7 @@ impl NetConfig {
             num_classes,
             max_parts,
             train_size: 256,
-            complete_boxes: false,
+            complete_boxes: PerClass::All(false),
         };
         match name {
             "default" => {}
@@ -687,6 +714,14 @@ impl NetConfig {
             "roi.class_sibling_thresh needs one threshold per class ({}), not {t}",
             self.num_classes
         );
+        if let PerClass::Each(each) = &self.complete_boxes {
+            ensure!(
+                each.len() == self.num_classes,
+                "complete_boxes needs true or one true/false per class ({}), not {}",
+                self.num_classes,
+                each.len()
+            );
+        }
         for (name, v) in [
             ("roi.mask_margin", r.mask_margin),
             ("roi.box_margin", r.box_margin),
@@ -730,6 +765,15 @@ mod tests {
         c.set("backbone_channels", "[16, 32, 64, 128]").unwrap();
         assert_eq!((c.roi.mask_pool, c.backbone_channels[3]), (28, 128));
         assert_eq!(c.roi.box_pool, base.roi.box_pool);
+        let mut d = c.clone();
+        d.set("complete_boxes", "[true,false,true,true,true,true]")
+            .unwrap();
+        assert_eq!(
+            (0..6).map(|k| d.complete_boxes.on(k)).collect::<Vec<_>>(),
+            [true, false, true, true, true, true]
+        );
+        d.set("complete_boxes", "true").unwrap();
+        assert!((0..6).all(|k| d.complete_boxes.on(k)));
         for (key, value, says) in [
             ("roi.mask_pol", "3", "no setting"),
             ("roi", "3", "roi=3"),
@@ -748,6 +792,12 @@ mod tests {
             ("anchors.sizes", "[16, 32]", "one size per FPN level"),
             ("train_size", "100", "multiple of 16"),
             ("num_classes", "3", "cannot be set"),
+            (
+                "complete_boxes",
+                "[true, false]",
+                "one true/false per class (6), not 2",
+            ),
+            ("complete_boxes", "yes", "complete_boxes=yes"),
         ] {
             let mut d = c.clone();
             let e = d.set(key, value).unwrap_err().to_string();

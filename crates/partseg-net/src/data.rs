@@ -12,6 +12,7 @@
 //! ([`crate::config::NetConfig::complete_boxes`]), which the crop does not
 //! cut either.
 
+use crate::config::PerClass;
 use crate::detector::{normalise, GtPart, TrainImage};
 use anyhow::{bail, Context, Result};
 use partseg_core::coco::{Category, DatasetDir};
@@ -245,8 +246,14 @@ fn jitter(rng: &mut impl Rng) -> [u8; 256] {
 }
 
 /// An augmented `size × size` training sample of `scene` (see module docs),
-/// whose box targets are the complete parts' with `complete_boxes`.
-pub fn augment(scene: &Scene, size: usize, complete_boxes: bool, rng: &mut impl Rng) -> TrainImage {
+/// whose box targets are the complete parts' for the classes that
+/// `complete_boxes` is on for.
+pub fn augment(
+    scene: &Scene,
+    size: usize,
+    complete_boxes: &PerClass,
+    rng: &mut impl Rng,
+) -> TrainImage {
     let (w, h) = (scene.image.width() as i64, scene.image.height() as i64);
     let s = size as i64;
     let x0 = if w > s { rng.gen_range(0..=w - s) } else { 0 };
@@ -285,7 +292,7 @@ pub fn augment(scene: &Scene, size: usize, complete_boxes: bool, rng: &mut impl 
             }
             let v = p.v.iter().map(|&v| view.vector(v)).collect();
             let mut g = gt_part(m, p.class, view.vector(view.cropped_u(&p.mask, p.u)), v)?;
-            if complete_boxes {
+            if complete_boxes.on(p.class) {
                 g.rbox = view.rbox(complete);
             }
             Some(g)
@@ -304,7 +311,7 @@ pub fn augment(scene: &Scene, size: usize, complete_boxes: bool, rng: &mut impl 
 pub fn batches(
     scenes: std::sync::Arc<Vec<Scene>>,
     size: usize,
-    complete_boxes: bool,
+    complete_boxes: PerClass,
     batch: usize,
     seed: u64,
 ) -> Receiver<Vec<TrainImage>> {
@@ -316,7 +323,7 @@ pub fn batches(
             let b: Vec<TrainImage> = (0..batch)
                 .map(|_| {
                     let sc = &scenes[rng.gen_range(0..scenes.len())];
-                    augment(sc, size, complete_boxes, &mut rng)
+                    augment(sc, size, &complete_boxes, &mut rng)
                 })
                 .collect();
             if tx.send(b).is_err() {
@@ -433,7 +440,7 @@ mod tests {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
         for (complete, want) in [(false, (12.0, 4.0)), (true, (24.0, 4.0))] {
             for _ in 0..8 {
-                let im = augment(&scene, 40, complete, &mut rng);
+                let im = augment(&scene, 40, &PerClass::All(complete), &mut rng);
                 let b = im.parts[0].rbox;
                 assert!(
                     (b.w - want.0).abs() < 1e-9 && (b.h - want.1).abs() < 1e-9,
@@ -447,6 +454,33 @@ mod tests {
                 assert!((off - want_off).abs() < 1e-9, "complete {complete}: {off}");
             }
         }
+    }
+
+    #[test]
+    fn complete_boxes_per_class_box_only_those_classes_whole() {
+        // Two half-hidden 24×4 bars, of classes 0 and 1: with the switch on
+        // for class 1 only, its box is the complete 24×4, class 0's the
+        // visible 12×4.
+        let image = image::GrayImage::new(40, 40);
+        let bar = |y| Mask::from_fn(40, 40, Rect::new(4, y, 12, 4), |_, _| true);
+        let scene = Scene {
+            image,
+            parts: vec![
+                gt_part(bar(4), 0, [6.0, 0.0], vec![]).unwrap(),
+                gt_part(bar(24), 1, [6.0, 0.0], vec![]).unwrap(),
+            ],
+            complete: vec![
+                RBox::new(16.0, 6.0, 24.0, 4.0, 0.0),
+                RBox::new(16.0, 26.0, 24.0, 4.0, 0.0),
+            ],
+        };
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let im = augment(&scene, 40, &PerClass::Each(vec![false, true]), &mut rng);
+        let long_side = |c: usize| {
+            let b = im.parts.iter().find(|p| p.class == c).unwrap().rbox;
+            b.w.max(b.h)
+        };
+        assert_eq!((long_side(0), long_side(1)), (12.0, 24.0));
     }
 
     #[test]

@@ -296,7 +296,7 @@ impl Trainer {
         let rx = batches(
             scenes,
             self.info.config.train_size,
-            self.info.config.complete_boxes,
+            self.info.config.complete_boxes.clone(),
             o.batch,
             o.seed ^ self.info.step as u64,
         );
