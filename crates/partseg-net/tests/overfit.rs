@@ -17,7 +17,7 @@ use partseg_core::mask::{Mask, Rect};
 use partseg_core::rbox::{iou, RBox};
 use partseg_core::rle::mask_to_json;
 use partseg_net::checkpoint::{self, ModelInfo};
-use partseg_net::config::NetConfig;
+use partseg_net::config::{NetConfig, PerClass};
 use partseg_net::data::{augment, gt_part, Scene, TrainSet};
 use partseg_net::detector::{detect, normalise, train_loss};
 use partseg_net::model::PartNet;
@@ -243,7 +243,9 @@ fn a_fine_mask_head_trains_and_round_trips() {
     let device = Device::flex();
     let net = PartNet::new(&cfg, &Device::flex().autodiff());
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
-    let batch: Vec<_> = (0..2).map(|_| augment(&sc, 96, false, &mut rng)).collect();
+    let batch: Vec<_> = (0..2)
+        .map(|_| augment(&sc, 96, &PerClass::All(false), &mut rng))
+        .collect();
     let (grads, _) = batch_gradients(&net, &cfg, &batch, &mut rng);
     let mut missing = Missing(&grads, 0, 0);
     net.visit(&mut missing);
@@ -347,7 +349,9 @@ fn batch_gradients_are_the_mean_of_each_images_gradients() {
     device.seed(3);
     let net = PartNet::new(&cfg, &device);
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
-    let batch: Vec<_> = (0..2).map(|_| augment(&sc, 96, false, &mut rng)).collect();
+    let batch: Vec<_> = (0..2)
+        .map(|_| augment(&sc, 96, &PerClass::All(false), &mut rng))
+        .collect();
     let mut seeds = rng.clone();
     let (grads, parts) = batch_gradients(&net, &cfg, &batch, &mut rng);
     // The same losses one after the other, on the net itself.
