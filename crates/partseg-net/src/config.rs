@@ -49,7 +49,8 @@ pub struct NetConfig {
     /// fresh scenes alike: test 0.712 / 0.432 / 0.637 against 0.707 /
     /// 0.406 / 0.629 (AP50 / AP75 / mIoU), and ships so; so does the
     /// T-screw's (its shipped recipe, 13500 steps): test 0.945 / 0.834 /
-    /// 0.851 against 0.929 / 0.803 / 0.846, level on its fresh scenes.
+    /// 0.851 against 0.929 / 0.803 / 0.846, level on its fresh scenes;
+    /// so do the L-connector's and the handle's (sessions 51 and 52).
     /// It hurts the wrench (session 50, validation AP50 0.400 against
     /// 0.541): its long handle's whole box must be guessed from the
     /// fragment a pile leaves of it, and 0.39 of the handles got a mask
