@@ -576,35 +576,84 @@ pub fn rotated_fill(mask: &Mask) -> f64 {
     }
 }
 
-/// Regression targets from `src` to `dst`, as detectron2's
-/// `Box2BoxTransformRotated.get_deltas`: `dx = wx·(x' − x)/w`,
-/// `dy = wy·(y' − y)/h` (image axes, not box axes), `dw = ww·ln(w'/w)`,
-/// `dh = wh·ln(h'/h)`, `da = wa·rad(angle' − angle)` with the angle difference
-/// first brought into `[−180, 180)`.
-pub fn encode_deltas(src: &RBox, dst: &RBox, weights: [f64; 5]) -> [f64; 5] {
-    let [wx, wy, ww, wh, wa] = weights;
-    [
-        wx * (dst.cx - src.cx) / src.w,
-        wy * (dst.cy - src.cy) / src.h,
-        ww * (dst.w / src.w).ln(),
-        wh * (dst.h / src.h).ln(),
-        wa * wrap180(dst.angle - src.angle).to_radians(),
-    ]
+/// The axes on which a box delta measures the centre's shift.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum DeltaAxes {
+    /// The image's, as detectron2's `Box2BoxTransformRotated`: `(x' − x)/w`
+    /// and `(y' − y)/h`. On a thin box turned 90° a shift across it is
+    /// divided by its long side and one along it by its short side, so the
+    /// error that costs IoU is the one the loss barely sees.
+    #[default]
+    Image,
+    /// The source box's own, `u` and `v` (mmrotate's `proj_xy`): the shift
+    /// along `u` over `w` and along `v` over `h`, the same at every angle.
+    Box,
 }
 
-/// The inverse of [`encode_deltas`], as detectron2's `apply_deltas`: log-scale
-/// deltas are clamped at ln(1000/16) and the angle comes back in `[−180, 180)`.
-pub fn decode_deltas(src: &RBox, deltas: [f64; 5], weights: [f64; 5]) -> RBox {
-    let [wx, wy, ww, wh, wa] = weights;
-    let dw = (deltas[2] / ww).min(SCALE_CLAMP);
-    let dh = (deltas[3] / wh).min(SCALE_CLAMP);
-    RBox::new(
-        deltas[0] / wx * src.w + src.cx,
-        deltas[1] / wy * src.h + src.cy,
-        dw.exp() * src.w,
-        dh.exp() * src.h,
-        wrap180((deltas[4] / wa).to_degrees() + src.angle),
-    )
+/// The parametrisation of box regression: detectron2's per-term weights
+/// `(wx, wy, ww, wh, wa)` and the axes of the centre's shift.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BoxCoder {
+    pub weights: [f64; 5],
+    pub axes: DeltaAxes,
+}
+
+impl BoxCoder {
+    /// Regression targets from `src` to `dst`: `dx = wx·sx/w`, `dy = wy·sy/h`
+    /// for the centre's shift `(sx, sy)` on [`BoxCoder::axes`],
+    /// `dw = ww·ln(w'/w)`, `dh = wh·ln(h'/h)`, `da = wa·rad(angle' − angle)`
+    /// with the angle difference first brought into `[−180, 180)`.
+    pub fn encode(&self, src: &RBox, dst: &RBox) -> [f64; 5] {
+        let [wx, wy, ww, wh, wa] = self.weights;
+        let (sx, sy) = self.shift_to(src, (dst.cx - src.cx, dst.cy - src.cy));
+        [
+            wx * sx / src.w,
+            wy * sy / src.h,
+            ww * (dst.w / src.w).ln(),
+            wh * (dst.h / src.h).ln(),
+            wa * wrap180(dst.angle - src.angle).to_radians(),
+        ]
+    }
+
+    /// The inverse of [`BoxCoder::encode`], as detectron2's `apply_deltas`:
+    /// log-scale deltas are clamped at ln(1000/16) and the angle comes back
+    /// in `[−180, 180)`.
+    pub fn decode(&self, src: &RBox, deltas: [f64; 5]) -> RBox {
+        let [wx, wy, ww, wh, wa] = self.weights;
+        let dw = (deltas[2] / ww).min(SCALE_CLAMP);
+        let dh = (deltas[3] / wh).min(SCALE_CLAMP);
+        let (dx, dy) = self.shift_from(src, (deltas[0] / wx * src.w, deltas[1] / wy * src.h));
+        RBox::new(
+            src.cx + dx,
+            src.cy + dy,
+            dw.exp() * src.w,
+            dh.exp() * src.h,
+            wrap180((deltas[4] / wa).to_degrees() + src.angle),
+        )
+    }
+
+    /// An image-axes shift on this coder's axes for box `b`.
+    fn shift_to(&self, b: &RBox, (x, y): (f64, f64)) -> (f64, f64) {
+        match self.axes {
+            DeltaAxes::Image => (x, y),
+            DeltaAxes::Box => {
+                let (s, c) = b.angle.to_radians().sin_cos();
+                (x * c - y * s, x * s + y * c)
+            }
+        }
+    }
+
+    /// The inverse of [`BoxCoder::shift_to`].
+    fn shift_from(&self, b: &RBox, (p, q): (f64, f64)) -> (f64, f64) {
+        match self.axes {
+            DeltaAxes::Image => (p, q),
+            DeltaAxes::Box => {
+                let (s, c) = b.angle.to_radians().sin_cos();
+                (p * c + q * s, -p * s + q * c)
+            }
+        }
+    }
 }
 
 #[cfg(test)]
@@ -862,20 +911,78 @@ mod tests {
         assert_eq!(rotated_fill(&Mask::empty(4, 4)), 0.0);
     }
 
+    const W: [f64; 5] = [10.0, 10.0, 5.0, 5.0, 1.0];
+
+    fn coder(axes: DeltaAxes) -> BoxCoder {
+        BoxCoder { weights: W, axes }
+    }
+
     #[test]
     fn deltas_round_trip_and_wrap() {
-        let w = [10.0, 10.0, 5.0, 5.0, 1.0];
         let src = RBox::new(30.0, 40.0, 20.0, 8.0, 170.0);
         let dst = RBox::new(33.0, 38.5, 26.0, 7.0, -175.0);
-        let d = encode_deltas(&src, &dst, w);
-        // 170° → −175° is a 15° turn, not −345°.
-        assert!(close(d[4], 15f64.to_radians(), 1e-12));
-        assert!(close(d[0], 10.0 * 3.0 / 20.0, 1e-12));
-        let back = decode_deltas(&src, d, w);
-        for (x, y) in back.to_array().iter().zip(dst.to_array()) {
-            assert!(close(*x, y, 1e-9), "{back:?}");
+        for axes in [DeltaAxes::Image, DeltaAxes::Box] {
+            let c = coder(axes);
+            let d = c.encode(&src, &dst);
+            // 170° → −175° is a 15° turn, not −345°.
+            assert!(close(d[4], 15f64.to_radians(), 1e-12));
+            let back = c.decode(&src, d);
+            for (x, y) in back.to_array().iter().zip(dst.to_array()) {
+                assert!(close(*x, y, 1e-9), "{axes:?}: {back:?}");
+            }
+            let huge = c.decode(&src, [0.0, 0.0, 1e3, 1e3, 0.0]);
+            assert!(close(huge.w, src.w * 1000.0 / 16.0, 1e-6));
         }
-        let huge = decode_deltas(&src, [0.0, 0.0, 1e3, 1e3, 0.0], w);
-        assert!(close(huge.w, src.w * 1000.0 / 16.0, 1e-6));
+        assert!(close(
+            coder(DeltaAxes::Image).encode(&src, &dst)[0],
+            10.0 * 3.0 / 20.0,
+            1e-12
+        ));
+    }
+
+    /// A 100 × 10 bar turned 90° (its w side runs up the screen) and the
+    /// same bar 2 px to the right, across it: on the image's axes that is
+    /// 2 / 100 of the long side, on the box's 2 / 10 of the short side.
+    #[test]
+    fn a_shift_across_a_turned_bar_is_measured_by_its_short_side() {
+        let bar = RBox::new(50.0, 50.0, 100.0, 10.0, 90.0);
+        let moved = RBox { cx: 52.0, ..bar };
+        let image = coder(DeltaAxes::Image).encode(&bar, &moved);
+        let own = coder(DeltaAxes::Box).encode(&bar, &moved);
+        assert!(close(image[0], 10.0 * 2.0 / 100.0, 1e-12) && close(image[1], 0.0, 1e-12));
+        assert!(close(own[0], 0.0, 1e-12) && close(own[1], 10.0 * 2.0 / 10.0, 1e-12));
+    }
+
+    /// Turning the whole picture leaves a box-axes delta as it was (and an
+    /// unturned box's is the image-axes one).
+    #[test]
+    fn box_axes_deltas_do_not_change_when_the_picture_turns() {
+        let src = RBox::new(30.0, 40.0, 60.0, 9.0, 20.0);
+        let dst = RBox::new(33.0, 36.5, 66.0, 7.0, 26.0);
+        let turn = |b: &RBox, deg: f64| {
+            // CCW on screen (y down) about the origin.
+            let (s, c) = deg.to_radians().sin_cos();
+            RBox::new(
+                b.cx * c + b.cy * s,
+                -b.cx * s + b.cy * c,
+                b.w,
+                b.h,
+                b.angle + deg,
+            )
+        };
+        let own = coder(DeltaAxes::Box);
+        let want = own.encode(&src, &dst);
+        for deg in [-20.0, 35.0, 90.0, 137.0] {
+            let got = own.encode(&turn(&src, deg), &turn(&dst, deg));
+            for (g, w) in got.iter().zip(want) {
+                assert!(close(*g, w, 1e-9), "{deg}°: {got:?} vs {want:?}");
+            }
+        }
+        let flat = turn(&src, -20.0);
+        let flat_dst = turn(&dst, -20.0);
+        let image = coder(DeltaAxes::Image).encode(&flat, &flat_dst);
+        for (g, w) in image.iter().zip(want) {
+            assert!(close(*g, w, 1e-9), "{image:?} vs {want:?}");
+        }
     }
 }

@@ -70,7 +70,7 @@ impl AnchorSpec {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use partseg_core::rbox::{decode_deltas, encode_deltas};
+    use partseg_core::rbox::{BoxCoder, DeltaAxes};
 
     #[test]
     fn anchors_cover_cells_in_head_order() {
@@ -96,13 +96,17 @@ mod tests {
             aspect_ratios: vec![0.5],
             angles: vec![-60.0, 30.0, 90.0],
         };
-        let weights = [10.0, 10.0, 5.0, 5.0, 1.0];
         let gt = RBox::new(37.3, 21.9, 51.0, 9.5, 71.0);
-        for anchor in spec.level(0, 8.0, 4, 6) {
-            let d = encode_deltas(&anchor, &gt, weights);
-            let back = decode_deltas(&anchor, d, weights);
-            for (p, q) in back.to_array().iter().zip(gt.to_array()) {
-                assert!((p - q).abs() < 1e-9, "{back:?} vs {gt:?}");
+        for axes in [DeltaAxes::Image, DeltaAxes::Box] {
+            let coder = BoxCoder {
+                weights: [10.0, 10.0, 5.0, 5.0, 1.0],
+                axes,
+            };
+            for anchor in spec.level(0, 8.0, 4, 6) {
+                let back = coder.decode(&anchor, coder.encode(&anchor, &gt));
+                for (p, q) in back.to_array().iter().zip(gt.to_array()) {
+                    assert!((p - q).abs() < 1e-9, "{axes:?}: {back:?} vs {gt:?}");
+                }
             }
         }
     }

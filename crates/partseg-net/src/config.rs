@@ -2,6 +2,7 @@
 //! every checkpoint, so a model file always knows its own shape.
 
 use crate::anchors::AnchorSpec;
+use partseg_core::rbox::{BoxCoder, DeltaAxes};
 use serde::{Deserialize, Serialize};
 
 /// Everything that fixes the network's shape and its training/inference
@@ -61,6 +62,13 @@ pub struct NetConfig {
     /// and fragments of wrenches; models saved before the field have none.
     #[serde(default)]
     pub complete_boxes: PerClass,
+    /// The axes of the box deltas' centre shift, for the RPN and the box
+    /// head alike: `image` (detectron2's, the presets' and that of models
+    /// saved before the field) or `box`, the source box's own, which
+    /// measures a thin part's shift across it by its short side at any
+    /// angle ([`partseg_core::rbox::DeltaAxes`]).
+    #[serde(default)]
+    pub box_deltas: DeltaAxes,
 }
 
 /// A switch for every class at once (`true`) or for each (`[true, false]`,
@@ -511,8 +519,8 @@ fn default_mask_score_power() -> f64 {
 
 /// detectron2's rotated box-regression weights for the RoI head; the RPN
 /// uses all ones.
-pub const ROI_BOX_WEIGHTS: [f64; 5] = [10.0, 10.0, 5.0, 5.0, 1.0];
-pub const RPN_BOX_WEIGHTS: [f64; 5] = [1.0, 1.0, 1.0, 1.0, 1.0];
+const ROI_BOX_WEIGHTS: [f64; 5] = [10.0, 10.0, 5.0, 5.0, 1.0];
+const RPN_BOX_WEIGHTS: [f64; 5] = [1.0, 1.0, 1.0, 1.0, 1.0];
 
 impl RoiConfig {
     /// The side of the mask head's output grid.
@@ -591,6 +599,7 @@ impl NetConfig {
             max_parts,
             train_size: 256,
             complete_boxes: PerClass::All(false),
+            box_deltas: DeltaAxes::Image,
         };
         match name {
             "default" => {}
@@ -609,6 +618,22 @@ impl NetConfig {
             other => anyhow::bail!("unknown preset '{other}' (known: tiny, default)"),
         }
         Ok(c)
+    }
+
+    /// The RPN's deltas from anchors to boxes.
+    pub fn rpn_coder(&self) -> BoxCoder {
+        BoxCoder {
+            weights: RPN_BOX_WEIGHTS,
+            axes: self.box_deltas,
+        }
+    }
+
+    /// The box head's deltas from RoIs to boxes.
+    pub fn roi_coder(&self) -> BoxCoder {
+        BoxCoder {
+            weights: ROI_BOX_WEIGHTS,
+            axes: self.box_deltas,
+        }
     }
 
     /// Sets the field at dotted path `key` (e.g. `roi.mask_pool`) to
@@ -758,6 +783,18 @@ impl NetConfig {
 mod tests {
     use super::*;
 
+    /// A model saved before `box_deltas` was trained on image-axes deltas.
+    #[test]
+    fn models_without_box_deltas_read_them_on_image_axes() {
+        let mut c = NetConfig::preset("default", 1, 2).unwrap();
+        c.box_deltas = DeltaAxes::Box;
+        let mut json = serde_json::to_value(&c).unwrap();
+        assert_eq!(json["box_deltas"], "box");
+        json.as_object_mut().unwrap().remove("box_deltas");
+        let old: NetConfig = serde_json::from_value(json).unwrap();
+        assert_eq!(old.box_deltas, DeltaAxes::Image);
+    }
+
     #[test]
     fn set_changes_one_field_and_refuses_what_would_not_build() {
         let mut c = NetConfig::preset("default", 6, 6).unwrap();
@@ -775,6 +812,10 @@ mod tests {
         );
         d.set("complete_boxes", "true").unwrap();
         assert!((0..6).all(|k| d.complete_boxes.on(k)));
+        assert_eq!(d.box_deltas, DeltaAxes::Image);
+        d.set("box_deltas", "box").unwrap();
+        assert_eq!(d.roi_coder().axes, DeltaAxes::Box);
+        assert_eq!(d.rpn_coder().axes, DeltaAxes::Box);
         for (key, value, says) in [
             ("roi.mask_pol", "3", "no setting"),
             ("roi", "3", "roi=3"),
@@ -799,6 +840,7 @@ mod tests {
                 "one true/false per class (6), not 2",
             ),
             ("complete_boxes", "yes", "complete_boxes=yes"),
+            ("box_deltas", "frame", "box_deltas=frame"),
         ] {
             let mut d = c.clone();
             let e = d.set(key, value).unwrap_err().to_string();

@@ -12,9 +12,11 @@
 //! horizontal one the other way round. So a grid on the box mirrored in x
 //! is the box's grid with its columns in reverse order and a frame vector
 //! `(x, y)` of one is `(−x, y)` of the other; mirrored in y, the rows and
-//! the vectors' y. The box deltas live on image axes (x / w, y / h, log
-//! sizes, angle): a mirror's delta along its axis changes sign, and the
-//! angle's with each mirror (a half turn keeps it).
+//! the vectors' y. The box deltas (x / w, y / h, log sizes, angle) take the
+//! centre's shift on image axes or on the box's own, which the mirrors map
+//! as they do frame vectors: either way a mirror in x changes the sign of
+//! the first, one in y of the second, and the angle's with each mirror (a
+//! half turn keeps it).
 
 use partseg_core::rbox::RBox;
 
@@ -149,7 +151,7 @@ mod tests {
     use crate::roi_align::{CpuMap, RoiAlignRotated};
     use crate::siblings;
     use burn::tensor::{Device, Distribution, Tensor};
-    use partseg_core::rbox::{decode_deltas, iou};
+    use partseg_core::rbox::{iou, BoxCoder, DeltaAxes};
 
     /// A 64 × 56 image: a 16 × 14 map at stride 4.
     const W: f64 = 64.0;
@@ -248,18 +250,23 @@ mod tests {
     /// the target.
     #[test]
     fn a_views_deltas_decode_to_the_same_box() {
-        let w = [10.0, 10.0, 5.0, 5.0, 1.0];
         let src = RBox::new(30.0, 20.0, 24.0, 8.0, 25.0);
         let dst = RBox::new(33.0, 18.5, 27.0, 7.0, 31.0);
-        for f in flips() {
-            let (ms, md) = (f.rbox(&src, W, H), f.rbox(&dst, W, H));
-            let mut d: Vec<f32> = partseg_core::rbox::encode_deltas(&ms, &md, w)
-                .iter()
-                .map(|&v| v as f32)
-                .collect();
-            f.undo_deltas(&mut d);
-            let back = decode_deltas(&src, std::array::from_fn(|k| d[k] as f64), w);
-            assert!(iou(&back, &dst) > 0.9999, "{f:?}: {back:?} vs {dst:?}");
+        for axes in [DeltaAxes::Image, DeltaAxes::Box] {
+            let coder = BoxCoder {
+                weights: [10.0, 10.0, 5.0, 5.0, 1.0],
+                axes,
+            };
+            for f in flips() {
+                let (ms, md) = (f.rbox(&src, W, H), f.rbox(&dst, W, H));
+                let mut d: Vec<f32> = coder.encode(&ms, &md).iter().map(|&v| v as f32).collect();
+                f.undo_deltas(&mut d);
+                let back = coder.decode(&src, std::array::from_fn(|k| d[k] as f64));
+                assert!(
+                    iou(&back, &dst) > 0.9999,
+                    "{axes:?} {f:?}: {back:?} vs {dst:?}"
+                );
+            }
         }
     }
 

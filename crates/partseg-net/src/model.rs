@@ -195,7 +195,7 @@ impl RpnHead {
 pub struct BoxOutputs {
     /// `[R, classes + 1]`, background last.
     pub class_logits: Tensor<2>,
-    /// `[R, 5]` class-agnostic deltas (ROI_BOX_WEIGHTS).
+    /// `[R, 5]` class-agnostic deltas ([`crate::config::NetConfig::roi_coder`]).
     pub deltas: Tensor<2>,
 }
 

@@ -2,18 +2,17 @@
 //! decoded, degenerate boxes dropped, rotated NMS applied; the levels are
 //! then merged by score (detectron2's `find_top_rrpn_proposals`).
 
-use crate::config::RPN_BOX_WEIGHTS;
-use partseg_core::rbox::{decode_deltas, nms, RBox};
+use partseg_core::rbox::{nms, RBox};
 use rayon::prelude::*;
 
 /// One level's RPN output for one image, on the CPU.
 pub struct LevelOutput<'a> {
     /// Objectness logits, one per anchor.
     pub logits: &'a [f32],
-    /// Anchor `k` and its 5 box deltas, asked only for the anchors ranked
-    /// into the `pre_nms` best (inference computes the deltas of those
-    /// alone).
-    pub anchor_deltas: &'a (dyn Fn(usize) -> (RBox, [f64; 5]) + Sync),
+    /// Anchor `k` moved by its box deltas, asked only for the anchors
+    /// ranked into the `pre_nms` best (inference computes the deltas of
+    /// those alone).
+    pub boxes: &'a (dyn Fn(usize) -> RBox + Sync),
 }
 
 /// Boxes smaller than this (pixels) on either side are dropped.
@@ -37,24 +36,21 @@ pub fn proposals(
 }
 
 /// [`proposals`] of levels given as their logits and, per level, the
-/// function that gives anchor `k` and its deltas ([`LevelOutput`]).
+/// function that gives the box of anchor `k` ([`LevelOutput`]).
 pub fn proposals_of<F>(
     logits: &[Vec<f32>],
-    anchor_deltas: &[F],
+    boxes: &[F],
     pre_nms: usize,
     post_nms: usize,
     nms_thresh: f64,
 ) -> Vec<(RBox, f32)>
 where
-    F: Fn(usize) -> (RBox, [f64; 5]) + Sync,
+    F: Fn(usize) -> RBox + Sync,
 {
     let levels: Vec<LevelOutput> = logits
         .iter()
-        .zip(anchor_deltas)
-        .map(|(logits, table)| LevelOutput {
-            logits,
-            anchor_deltas: table,
-        })
+        .zip(boxes)
+        .map(|(logits, boxes)| LevelOutput { logits, boxes })
         .collect();
     proposals(&levels, pre_nms, post_nms, nms_thresh)
 }
@@ -78,8 +74,7 @@ fn level_proposals(
     let mut boxes = Vec::with_capacity(k);
     let mut scores = Vec::with_capacity(k);
     for &i in &order {
-        let (anchor, d) = (lv.anchor_deltas)(i);
-        let b = decode_deltas(&anchor, d, RPN_BOX_WEIGHTS);
+        let b = (lv.boxes)(i);
         let finite = b.to_array().iter().all(|v| v.is_finite());
         if finite && b.w >= MIN_SIDE && b.h >= MIN_SIDE {
             boxes.push(b);
@@ -99,6 +94,7 @@ pub fn deltas_at(flat: &[f32], i: usize) -> [f64; 5] {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::config::NetConfig;
 
     #[test]
     fn decodes_suppresses_and_ranks() {
@@ -113,10 +109,11 @@ mod tests {
         let mut deltas = vec![0.0f32; 20];
         deltas[12] = 2f32.ln();
         deltas[14] = 0.5;
-        let table = |k: usize| (anchors[k], deltas_at(&deltas, k));
+        let coder = NetConfig::preset("tiny", 1, 1).unwrap().rpn_coder();
+        let table = |k: usize| coder.decode(&anchors[k], deltas_at(&deltas, k));
         let lv = LevelOutput {
             logits: &logits,
-            anchor_deltas: &table,
+            boxes: &table,
         };
         let p = proposals(&[lv], 4, 10, 0.5);
         let idx: Vec<f32> = p.iter().map(|x| x.1).collect();
@@ -126,7 +123,7 @@ mod tests {
         // pre_nms keeps the best two only.
         let lv = LevelOutput {
             logits: &logits,
-            anchor_deltas: &table,
+            boxes: &table,
         };
         assert_eq!(proposals(&[lv], 2, 10, 0.5).len(), 2);
     }

@@ -5,7 +5,7 @@
 //! test-time views ([`crate::mirror`]).
 
 use super::{box_frame, context_box, fine_op, floats, mask_box, normalise, pool_cpu, tensor};
-use crate::config::{NetConfig, ROI_BOX_WEIGHTS};
+use crate::config::NetConfig;
 use crate::frame;
 use crate::mirror::Flip;
 use crate::model::{PartNet, FINE_STRIDE};
@@ -14,7 +14,7 @@ use crate::roi_align::{CpuMap, RoiAlignRotated};
 use crate::siblings::SiblingMap;
 use burn::tensor::activation::{sigmoid, softmax};
 use burn::tensor::{Device, Tensor};
-use partseg_core::rbox::{decode_deltas, nms, RBox};
+use partseg_core::rbox::{nms, BoxCoder, RBox};
 use rayon::prelude::*;
 use std::borrow::Cow;
 
@@ -89,6 +89,7 @@ impl RpnLazy {
 
     fn proposals(&self, cfg: &NetConfig) -> Vec<RBox> {
         let strides = cfg.strides();
+        let coder = cfg.rpn_coder();
         let tables: Vec<_> = self
             .hidden
             .iter()
@@ -96,7 +97,7 @@ impl RpnLazy {
             .map(|(l, t)| {
                 move |k: usize| {
                     let anchor = cfg.anchors.anchor(l, strides[l], t.cols(), k, t.cells());
-                    (anchor, self.deltas(t, k))
+                    coder.decode(&anchor, self.deltas(t, k))
                 }
             })
             .collect();
@@ -180,7 +181,7 @@ pub fn detect(
         let Some((c, &s)) = best.filter(|b| *b.1 as f64 >= cfg.roi.score_thresh) else {
             continue;
         };
-        let b = decode_deltas(prop, deltas_at(&deltas, r), ROI_BOX_WEIGHTS);
+        let b = cfg.roi_coder().decode(prop, deltas_at(&deltas, r));
         if usable(&b) {
             cands.push((r, c, s as f64, b));
         }
@@ -191,7 +192,9 @@ pub fn detect(
     let mut kept = nms(&boxes, &sc, cfg.roi.nms, cfg.roi.max_detections);
     let mut boxes: Vec<RBox> = kept.iter().map(|&i| boxes[i]).collect();
     for _ in 0..cfg.roi.refine_passes {
-        refine(&mut boxes, |b| box_outputs(net, &views, b, false).1);
+        refine(&mut boxes, cfg.roi_coder(), |b| {
+            box_outputs(net, &views, b, false).1
+        });
         let scores: Vec<f64> = kept.iter().map(|&i| sc[i]).collect();
         let again = nms(&boxes, &scores, cfg.roi.nms, cfg.roi.max_detections);
         kept = again.iter().map(|&j| kept[j]).collect();
@@ -438,13 +441,13 @@ fn usable(b: &RBox) -> bool {
 /// Moves each box by the box head's deltas (`deltas`, `[R, 5]`) for its
 /// own pooled features, once ([`crate::config::RoiConfig::refine_passes`]);
 /// a box whose refinement is not [`usable`] stays where it was.
-fn refine(boxes: &mut [RBox], deltas: impl Fn(&[RBox]) -> Vec<f32>) {
+fn refine(boxes: &mut [RBox], coder: BoxCoder, deltas: impl Fn(&[RBox]) -> Vec<f32>) {
     if boxes.is_empty() {
         return;
     }
     let deltas = deltas(boxes);
     for (n, b) in boxes.iter_mut().enumerate() {
-        let moved = decode_deltas(b, deltas_at(&deltas, n), ROI_BOX_WEIGHTS);
+        let moved = coder.decode(b, deltas_at(&deltas, n));
         if usable(&moved) {
             *b = moved;
         }

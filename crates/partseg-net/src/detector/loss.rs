@@ -9,7 +9,7 @@
 use super::{
     box_frame, context_box, fine_op, floats, ints, mask_box, pool, tensor, GtPart, TrainImage,
 };
-use crate::config::{NetConfig, ROI_BOX_WEIGHTS, RPN_BOX_WEIGHTS};
+use crate::config::NetConfig;
 use crate::frame;
 use crate::losses::{bce_with_logits, cross_entropy, smooth_l1};
 use crate::matcher::{match_boxes, sample, Label};
@@ -18,7 +18,7 @@ use crate::proposals::{deltas_at, proposals_of};
 use crate::roi_align::RoiAlignRotated;
 use crate::siblings;
 use burn::tensor::{Device, Tensor};
-use partseg_core::rbox::{encode_deltas, RBox};
+use partseg_core::rbox::{BoxCoder, RBox};
 use rand::Rng;
 
 /// The loss terms of one step, for logs.
@@ -76,6 +76,7 @@ pub fn nearest_form(src: &RBox, dst: &RBox) -> RBox {
 
 /// Everything the RPN gives for a batch, on the CPU, per image and level.
 pub(super) struct RpnCpu {
+    coder: BoxCoder,
     anchors: Vec<Vec<RBox>>,
     logits: Vec<Vec<Vec<f32>>>,
     deltas: Vec<Vec<Vec<f32>>>,
@@ -90,7 +91,12 @@ impl RpnCpu {
         nms_thresh: f64,
     ) -> Vec<(RBox, f32)> {
         let tables: Vec<_> = (0..self.anchors.len())
-            .map(|l| move |k: usize| (self.anchors[l][k], deltas_at(&self.deltas[b][l], k)))
+            .map(|l| {
+                move |k: usize| {
+                    let d = deltas_at(&self.deltas[b][l], k);
+                    self.coder.decode(&self.anchors[l][k], d)
+                }
+            })
             .collect();
         proposals_of(&self.logits[b], &tables, pre, post, nms_thresh)
     }
@@ -104,6 +110,7 @@ pub(super) fn rpn_to_cpu(
     let strides = cfg.strides();
     let batch = rpn[0].0.dims()[0];
     let mut out = RpnCpu {
+        coder: cfg.rpn_coder(),
         anchors: Vec::new(),
         logits: vec![Vec::new(); batch],
         deltas: vec![Vec::new(); batch],
@@ -280,7 +287,14 @@ pub fn train_loss(
         let pooled = Tensor::cat(box_pooled, 0);
         let classes: Vec<usize> = targets.iter().flat_map(|t| t.classes.clone()).collect();
         let pos = positives(images, &targets);
-        box_losses(&mut sum, net, &classes, &pos, pooled.clone());
+        box_losses(
+            &mut sum,
+            net,
+            cfg.roi_coder(),
+            &classes,
+            &pos,
+            pooled.clone(),
+        );
         if !pos.is_empty() {
             let rows: Vec<usize> = pos.iter().map(|p| p.0).collect();
             let part = pooled.select(0, ints(&rows, &device));
@@ -347,18 +361,16 @@ fn rpn_loss(
         0,
     );
     let mut tgt = Vec::with_capacity(pos.len() * 5);
+    let coder = cfg.rpn_coder();
     for &i in &pos {
         let Label::Positive(g) = labels[i] else {
             unreachable!("sampled positives are positive")
         };
         tgt.extend(
-            encode_deltas(
-                &anchors[i],
-                &nearest_form(&anchors[i], &gt_boxes[g]),
-                RPN_BOX_WEIGHTS,
-            )
-            .iter()
-            .map(|&v| v as f32),
+            coder
+                .encode(&anchors[i], &nearest_form(&anchors[i], &gt_boxes[g]))
+                .iter()
+                .map(|&v| v as f32),
         );
     }
     let pred = del.select(0, ints(&pos, &device));
@@ -389,6 +401,7 @@ fn positives<'a>(
 fn box_losses(
     sum: &mut LossSum,
     net: &PartNet,
+    coder: BoxCoder,
     classes: &[usize],
     pos: &[(usize, &RBox, &GtPart)],
     pooled: Tensor<4>,
@@ -405,7 +418,7 @@ fn box_losses(
     let rows: Vec<usize> = pos.iter().map(|p| p.0).collect();
     let box_t: Vec<f32> = pos
         .iter()
-        .flat_map(|(_, roi, gt)| encode_deltas(roi, &nearest_form(roi, &gt.rbox), ROI_BOX_WEIGHTS))
+        .flat_map(|(_, roi, gt)| coder.encode(roi, &nearest_form(roi, &gt.rbox)))
         .map(|v| v as f32)
         .collect();
     let pred = out.deltas.select(0, ints(&rows, &device));
