@@ -208,16 +208,26 @@ fn main() -> anyhow::Result<()> {
 }
 
 /// Each ground-truth part's best mask IoU and best box IoU with any
-/// detection, bars (`[0]`) apart from the rest (`[1]`).
+/// detection, bars (`[0]`) apart from the rest (`[1]`); and the bars' box
+/// IoUs by the tilt of their long side from the image's x axis (0–30°,
+/// 30–60°, 60–90°), where image-axes box deltas
+/// ([`partseg_net::config::NetConfig::box_deltas`]) measure a shift across
+/// a bar by its short side, by both, or by its long side.
 #[derive(Default)]
 struct Cover {
     best: [Vec<(f64, f64)>; 2],
+    bars_by_tilt: [Vec<f64>; 3],
 }
 
 impl Cover {
     fn add(&mut self, truth: &RBox, mask: f64, rbox: f64) {
         let bar = truth.w.min(truth.h) < 0.2 * truth.w.max(truth.h);
         self.best[!bar as usize].push((mask, rbox));
+        if bar {
+            let long = truth.angle + if truth.w >= truth.h { 0.0 } else { 90.0 };
+            let tilt = 90.0 - (long.rem_euclid(180.0) - 90.0).abs();
+            self.bars_by_tilt[((tilt / 30.0) as usize).min(2)].push(rbox);
+        }
     }
 
     fn print(&self) {
@@ -236,6 +246,16 @@ impl Cover {
                 share(mask, 0.75),
                 share(rbox, 0.5),
                 share(rbox, 0.75)
+            );
+        }
+        for (name, ious) in ["0–30°", "30–60°", "60–90°"].iter().zip(&self.bars_by_tilt) {
+            let share =
+                |t: f64| ious.iter().filter(|&&b| b >= t).count() as f64 / ious.len().max(1) as f64;
+            println!(
+                "bars tilted {name} from the image's x axis: {} covered by a detected box at IoU 0.5 / 0.75: {:.3} / {:.3}",
+                ious.len(),
+                share(0.5),
+                share(0.75)
             );
         }
     }
