@@ -66,7 +66,16 @@ pub struct NetConfig {
     /// head alike: `image` (detectron2's, the presets' and that of models
     /// saved before the field) or `box`, the source box's own, which
     /// measures a thin part's shift across it by its short side at any
-    /// angle ([`partseg_core::rbox::DeltaAxes`]).
+    /// angle ([`partseg_core::rbox::DeltaAxes`]). The wrench with `box`
+    /// (session 53, its shipped recipe and step count) led the shipped
+    /// run's validation at 10 of 15 validations and ended level (AP50 /
+    /// AP75 0.538 / 0.234 against the shipped best 0.541 / 0.225); tuned,
+    /// 0.637 / 0.336 against 0.645 / 0.352 on its 40 validation scenes,
+    /// 0.693 / 0.399 against 0.664 / 0.376 on the 10 test scenes, level on
+    /// the 20 fresh ones: not shipped. Nor do image axes cost the shipped
+    /// wrench model its upright bars: they get a box at IoU 0.5 as often
+    /// as the level ones (0.518 against 0.492 of them; `--example
+    /// part_ap`). So the presets keep `image`.
     #[serde(default)]
     pub box_deltas: DeltaAxes,
 }
