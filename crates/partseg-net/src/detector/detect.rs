@@ -168,6 +168,7 @@ pub fn detect(
     };
     let (scores, deltas) = box_outputs(net, &views, &props, true);
     let nc = cfg.num_classes;
+    let coder = cfg.roi_coder();
     // Best foreground class per RoI, thresholded, refined, then one NMS
     // over all classes (see [`crate::config::RoiConfig::nms`]).
     let mut cands: Vec<(usize, usize, f64, RBox)> = Vec::new();
@@ -181,7 +182,7 @@ pub fn detect(
         let Some((c, &s)) = best.filter(|b| *b.1 as f64 >= cfg.roi.score_thresh) else {
             continue;
         };
-        let b = cfg.roi_coder().decode(prop, deltas_at(&deltas, r));
+        let b = coder.decode(prop, deltas_at(&deltas, r));
         if usable(&b) {
             cands.push((r, c, s as f64, b));
         }
@@ -192,9 +193,7 @@ pub fn detect(
     let mut kept = nms(&boxes, &sc, cfg.roi.nms, cfg.roi.max_detections);
     let mut boxes: Vec<RBox> = kept.iter().map(|&i| boxes[i]).collect();
     for _ in 0..cfg.roi.refine_passes {
-        refine(&mut boxes, cfg.roi_coder(), |b| {
-            box_outputs(net, &views, b, false).1
-        });
+        refine(&mut boxes, coder, |b| box_outputs(net, &views, b, false).1);
         let scores: Vec<f64> = kept.iter().map(|&i| sc[i]).collect();
         let again = nms(&boxes, &scores, cfg.roi.nms, cfg.roi.max_detections);
         kept = again.iter().map(|&j| kept[j]).collect();
