@@ -68,8 +68,8 @@ impl RBox {
         self.w * self.h
     }
 
-    /// Unit vectors of the `w` and `h` sides on screen.
-    fn axes(&self) -> (Pt, Pt) {
+    /// Unit vectors of the `w` and `h` sides on screen, `u` and `v`.
+    pub fn axes(&self) -> (Pt, Pt) {
         let (s, c) = self.angle.to_radians().sin_cos();
         ((c, -s), (s, c))
     }
@@ -634,23 +634,23 @@ impl BoxCoder {
     }
 
     /// An image-axes shift on this coder's axes for box `b`.
-    fn shift_to(&self, b: &RBox, (x, y): (f64, f64)) -> (f64, f64) {
+    fn shift_to(&self, b: &RBox, (x, y): Pt) -> Pt {
         match self.axes {
             DeltaAxes::Image => (x, y),
             DeltaAxes::Box => {
-                let (s, c) = b.angle.to_radians().sin_cos();
-                (x * c - y * s, x * s + y * c)
+                let (u, v) = b.axes();
+                (x * u.0 + y * u.1, x * v.0 + y * v.1)
             }
         }
     }
 
     /// The inverse of [`BoxCoder::shift_to`].
-    fn shift_from(&self, b: &RBox, (p, q): (f64, f64)) -> (f64, f64) {
+    fn shift_from(&self, b: &RBox, (p, q): Pt) -> Pt {
         match self.axes {
             DeltaAxes::Image => (p, q),
             DeltaAxes::Box => {
-                let (s, c) = b.angle.to_radians().sin_cos();
-                (p * c + q * s, -p * s + q * c)
+                let (u, v) = b.axes();
+                (p * u.0 + q * v.0, p * u.1 + q * v.1)
             }
         }
     }

@@ -12,11 +12,6 @@
 use partseg_core::mask::{Mask, Rect};
 use partseg_core::rbox::RBox;
 
-fn axes(b: &RBox) -> ((f64, f64), (f64, f64)) {
-    let (s, c) = b.angle.to_radians().sin_cos();
-    ((c, -s), (s, c))
-}
-
 /// The scale that offsets are divided by: √(w·h) of the RoI.
 pub fn scale(b: &RBox) -> f64 {
     (b.w * b.h).sqrt().max(1.0)
@@ -24,7 +19,7 @@ pub fn scale(b: &RBox) -> f64 {
 
 /// An image-axes vector expressed in the RoI frame, divided by [`scale`].
 pub fn to_frame(b: &RBox, d: [f64; 2]) -> [f64; 2] {
-    let (a, bb) = axes(b);
+    let (a, bb) = b.axes();
     let s = scale(b);
     [
         (d[0] * a.0 + d[1] * a.1) / s,
@@ -34,7 +29,7 @@ pub fn to_frame(b: &RBox, d: [f64; 2]) -> [f64; 2] {
 
 /// The inverse of [`to_frame`].
 pub fn from_frame(b: &RBox, f: [f64; 2]) -> [f64; 2] {
-    let (a, bb) = axes(b);
+    let (a, bb) = b.axes();
     let s = scale(b);
     [
         s * (f[0] * a.0 + f[1] * bb.0),
@@ -57,7 +52,7 @@ fn sample_mask(m: &Mask, x: f64, y: f64) -> f64 {
 /// The mask target of a RoI: `m` sampled bilinearly at the `side × side`
 /// cell centres of box `b`, thresholded at 0.5 (detectron2's rule), row-major.
 pub fn mask_target(m: &Mask, b: &RBox, side: usize) -> Vec<u8> {
-    let (a, bb) = axes(b);
+    let (a, bb) = b.axes();
     let mut out = Vec::with_capacity(side * side);
     for i in 0..side {
         let yy = (i as f64 + 0.5) * b.h / side as f64 - b.h / 2.0;
@@ -111,7 +106,7 @@ pub fn sampler<'a>(
     side: usize,
     b: &'a RBox,
 ) -> impl Fn(u32, u32) -> Option<f64> + 'a {
-    let (a, bb) = axes(b);
+    let (a, bb) = b.axes();
     let n = side as f64;
     let cell = move |i: i64, j: i64| {
         probs[i.clamp(0, side as i64 - 1) as usize * side + j.clamp(0, side as i64 - 1) as usize]
@@ -142,7 +137,7 @@ mod tests {
     use super::*;
 
     fn rotated_rect_mask(b: &RBox, w: u32, h: u32) -> Mask {
-        let (a, bb) = axes(b);
+        let (a, bb) = b.axes();
         Mask::from_fn(w, h, Rect::new(0, 0, w, h), |x, y| {
             let (dx, dy) = (x as f64 + 0.5 - b.cx, y as f64 + 0.5 - b.cy);
             (dx * a.0 + dy * a.1).abs() <= b.w / 2.0 && (dx * bb.0 + dy * bb.1).abs() <= b.h / 2.0
@@ -211,7 +206,7 @@ mod tests {
     }
 
     fn roi_contains(b: &RBox, x: f64, y: f64) -> bool {
-        let (a, bb) = axes(b);
+        let (a, bb) = b.axes();
         let (dx, dy) = (x - b.cx, y - b.cy);
         (dx * a.0 + dy * a.1).abs() <= b.w / 2.0 + 1e-9
             && (dx * bb.0 + dy * bb.1).abs() <= b.h / 2.0 + 1e-9
