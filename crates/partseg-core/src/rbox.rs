@@ -74,6 +74,19 @@ impl RBox {
         ((c, -s), (s, c))
     }
 
+    /// Image-axes vector `(x, y)` on this box's [`RBox::axes`]: its `u` and
+    /// `v` components.
+    pub fn to_local(&self, (x, y): Pt) -> Pt {
+        let (u, v) = self.axes();
+        (x * u.0 + y * u.1, x * v.0 + y * v.1)
+    }
+
+    /// The inverse of [`RBox::to_local`]: `p·u + q·v` in image axes.
+    pub fn from_local(&self, (p, q): Pt) -> Pt {
+        let (u, v) = self.axes();
+        (p * u.0 + q * v.0, p * u.1 + q * v.1)
+    }
+
     /// The four corners in detectron2's order: `c + w/2·u + h/2·v`,
     /// `c + w/2·u − h/2·v`, then their reflections through the centre.
     pub fn corners(&self) -> [(f64, f64); 4] {
@@ -634,24 +647,18 @@ impl BoxCoder {
     }
 
     /// An image-axes shift on this coder's axes for box `b`.
-    fn shift_to(&self, b: &RBox, (x, y): Pt) -> Pt {
+    fn shift_to(&self, b: &RBox, d: Pt) -> Pt {
         match self.axes {
-            DeltaAxes::Image => (x, y),
-            DeltaAxes::Box => {
-                let (u, v) = b.axes();
-                (x * u.0 + y * u.1, x * v.0 + y * v.1)
-            }
+            DeltaAxes::Image => d,
+            DeltaAxes::Box => b.to_local(d),
         }
     }
 
     /// The inverse of [`BoxCoder::shift_to`].
-    fn shift_from(&self, b: &RBox, (p, q): Pt) -> Pt {
+    fn shift_from(&self, b: &RBox, d: Pt) -> Pt {
         match self.axes {
-            DeltaAxes::Image => (p, q),
-            DeltaAxes::Box => {
-                let (u, v) = b.axes();
-                (p * u.0 + q * v.0, p * u.1 + q * v.1)
-            }
+            DeltaAxes::Image => d,
+            DeltaAxes::Box => b.from_local(d),
         }
     }
 }
@@ -673,6 +680,17 @@ mod tests {
         for (p, q) in c.iter().zip(want) {
             assert!(close(p.0, q.0, 1e-12) && close(p.1, q.1, 1e-12), "{c:?}");
         }
+    }
+
+    #[test]
+    fn local_axes_at_90_degrees_and_back() {
+        // θ = 90°: u points up the screen, v to the right.
+        let b = RBox::new(10.0, 20.0, 4.0, 2.0, 90.0);
+        let (p, q) = b.to_local((3.0, -5.0));
+        assert!(close(p, 5.0, 1e-12) && close(q, 3.0, 1e-12), "{p} {q}");
+        let b = RBox::new(0.0, 0.0, 4.0, 2.0, -37.0);
+        let (x, y) = b.from_local(b.to_local((1.25, -2.5)));
+        assert!(close(x, 1.25, 1e-12) && close(y, -2.5, 1e-12), "{x} {y}");
     }
 
     #[test]

@@ -19,22 +19,16 @@ pub fn scale(b: &RBox) -> f64 {
 
 /// An image-axes vector expressed in the RoI frame, divided by [`scale`].
 pub fn to_frame(b: &RBox, d: [f64; 2]) -> [f64; 2] {
-    let (a, bb) = b.axes();
+    let (p, q) = b.to_local((d[0], d[1]));
     let s = scale(b);
-    [
-        (d[0] * a.0 + d[1] * a.1) / s,
-        (d[0] * bb.0 + d[1] * bb.1) / s,
-    ]
+    [p / s, q / s]
 }
 
 /// The inverse of [`to_frame`].
 pub fn from_frame(b: &RBox, f: [f64; 2]) -> [f64; 2] {
-    let (a, bb) = b.axes();
+    let (x, y) = b.from_local((f[0], f[1]));
     let s = scale(b);
-    [
-        s * (f[0] * a.0 + f[1] * bb.0),
-        s * (f[0] * a.1 + f[1] * bb.1),
-    ]
+    [s * x, s * y]
 }
 
 /// Bilinear value of a 0/1 mask at continuous image point `(x, y)`
