@@ -63,19 +63,15 @@ pub struct NetConfig {
     #[serde(default)]
     pub complete_boxes: PerClass,
     /// The axes of the box deltas' centre shift, for the RPN and the box
-    /// head alike: `image` (detectron2's, the presets' and that of models
-    /// saved before the field) or `box`, the source box's own, which
+    /// head alike: `box`, the source box's own (the presets'), which
     /// measures a thin part's shift across it by its short side at any
-    /// angle ([`partseg_core::rbox::DeltaAxes`]). The wrench with `box`
-    /// (session 53, its shipped recipe and step count) led the shipped
-    /// run's validation at 10 of 15 validations and ended level (AP50 /
-    /// AP75 0.538 / 0.234 against the shipped best 0.541 / 0.225); tuned,
-    /// 0.637 / 0.336 against 0.645 / 0.352 on its 40 validation scenes,
-    /// 0.693 / 0.399 against 0.664 / 0.376 on the 10 test scenes, level on
-    /// the 20 fresh ones: not shipped. Nor do image axes cost the shipped
-    /// wrench model its upright bars: they get a box at IoU 0.5 as often
-    /// as the level ones (0.518 against 0.492 of them; `--example
-    /// part_ap`). So the presets keep `image`.
+    /// angle, or `image`, detectron2's and that of models saved before
+    /// the field ([`partseg_core::rbox::DeltaAxes`]). With each shipped
+    /// recipe and step count, `box` raised AP50 + AP75 on the 40 tuning
+    /// scenes by 0.056 for the handle, 0.050 for the T-screw (sessions
+    /// 53–54) and 0.017 for the L-connector (session 55), and ran level
+    /// on the wrench (−0.024 there, +0.052 on its test scenes; session
+    /// 53), so the presets use it.
     #[serde(default)]
     pub box_deltas: DeltaAxes,
 }
@@ -608,7 +604,7 @@ impl NetConfig {
             max_parts,
             train_size: 256,
             complete_boxes: PerClass::All(false),
-            box_deltas: DeltaAxes::Image,
+            box_deltas: DeltaAxes::Box,
         };
         match name {
             "default" => {}
@@ -795,8 +791,7 @@ mod tests {
     /// A model saved before `box_deltas` was trained on image-axes deltas.
     #[test]
     fn models_without_box_deltas_read_them_on_image_axes() {
-        let mut c = NetConfig::preset("default", 1, 2).unwrap();
-        c.box_deltas = DeltaAxes::Box;
+        let c = NetConfig::preset("default", 1, 2).unwrap();
         let mut json = serde_json::to_value(&c).unwrap();
         assert_eq!(json["box_deltas"], "box");
         json.as_object_mut().unwrap().remove("box_deltas");
@@ -821,10 +816,10 @@ mod tests {
         );
         d.set("complete_boxes", "true").unwrap();
         assert!((0..6).all(|k| d.complete_boxes.on(k)));
-        assert_eq!(d.box_deltas, DeltaAxes::Image);
-        d.set("box_deltas", "box").unwrap();
-        assert_eq!(d.roi_coder().axes, DeltaAxes::Box);
-        assert_eq!(d.rpn_coder().axes, DeltaAxes::Box);
+        assert_eq!(d.box_deltas, DeltaAxes::Box);
+        d.set("box_deltas", "image").unwrap();
+        assert_eq!(d.roi_coder().axes, DeltaAxes::Image);
+        assert_eq!(d.rpn_coder().axes, DeltaAxes::Image);
         for (key, value, says) in [
             ("roi.mask_pol", "3", "no setting"),
             ("roi", "3", "roi=3"),
