@@ -885,11 +885,9 @@ mod tests {
             .enumerate()
         {
             let truth = RBox::new(40.3 + i as f64, 37.8, 50.0, 14.0, angle);
-            let (u, v) = truth.axes();
             let m = Mask::from_fn(90, 80, Rect::new(0, 0, 90, 80), |x, y| {
-                let (dx, dy) = (x as f64 + 0.5 - truth.cx, y as f64 + 0.5 - truth.cy);
-                (dx * u.0 + dy * u.1).abs() <= truth.w / 2.0
-                    && (dx * v.0 + dy * v.1).abs() <= truth.h / 2.0
+                let (p, q) = truth.to_local((x as f64 + 0.5 - truth.cx, y as f64 + 0.5 - truth.cy));
+                p.abs() <= truth.w / 2.0 && q.abs() <= truth.h / 2.0
             });
             let b = RBox::min_area_of_mask(&m).unwrap();
             // Pixel squares reach up to √2/2 beyond the centres they are drawn by.

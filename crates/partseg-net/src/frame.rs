@@ -131,10 +131,9 @@ mod tests {
     use super::*;
 
     fn rotated_rect_mask(b: &RBox, w: u32, h: u32) -> Mask {
-        let (a, bb) = b.axes();
         Mask::from_fn(w, h, Rect::new(0, 0, w, h), |x, y| {
-            let (dx, dy) = (x as f64 + 0.5 - b.cx, y as f64 + 0.5 - b.cy);
-            (dx * a.0 + dy * a.1).abs() <= b.w / 2.0 && (dx * bb.0 + dy * bb.1).abs() <= b.h / 2.0
+            let (p, q) = b.to_local((x as f64 + 0.5 - b.cx, y as f64 + 0.5 - b.cy));
+            p.abs() <= b.w / 2.0 && q.abs() <= b.h / 2.0
         })
     }
 
@@ -200,9 +199,7 @@ mod tests {
     }
 
     fn roi_contains(b: &RBox, x: f64, y: f64) -> bool {
-        let (a, bb) = b.axes();
-        let (dx, dy) = (x - b.cx, y - b.cy);
-        (dx * a.0 + dy * a.1).abs() <= b.w / 2.0 + 1e-9
-            && (dx * bb.0 + dy * bb.1).abs() <= b.h / 2.0 + 1e-9
+        let (p, q) = b.to_local((x - b.cx, y - b.cy));
+        p.abs() <= b.w / 2.0 + 1e-9 && q.abs() <= b.h / 2.0 + 1e-9
     }
 }
