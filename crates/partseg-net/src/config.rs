@@ -71,7 +71,8 @@ pub struct NetConfig {
     /// scenes by 0.056 for the handle, 0.050 for the T-screw (sessions
     /// 53–54) and 0.017 for the L-connector (session 55), and ran level
     /// on the wrench (−0.024 there, +0.052 on its test scenes; session
-    /// 53) and the tri-sleeve (+0.006; session 55), so the presets use it.
+    /// 53), the tri-sleeve (+0.006; session 55) and the six mixed (−0.008;
+    /// session 57), so the presets use it.
     #[serde(default)]
     pub box_deltas: DeltaAxes,
 }
