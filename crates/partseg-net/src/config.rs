@@ -69,7 +69,8 @@ pub struct NetConfig {
     /// the field ([`partseg_core::rbox::DeltaAxes`]). With each shipped
     /// recipe and step count, `box` raised AP50 + AP75 on the 40 tuning
     /// scenes by 0.056 for the handle, 0.050 for the T-screw (sessions
-    /// 53–54) and 0.017 for the L-connector (session 55), and ran level
+    /// 53–54), 0.045 for the valve (session 58) and 0.017 for the
+    /// L-connector (session 55), and ran level
     /// on the wrench (−0.024 there, +0.052 on its test scenes; session
     /// 53), the tri-sleeve (+0.006; session 55) and the six mixed (−0.008;
     /// session 57), so the presets use it.
