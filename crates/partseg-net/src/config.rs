@@ -169,8 +169,13 @@ pub struct RoiConfig {
     /// 14958 steps in the hour against 13624 at 128): tuned, test 0.869 /
     /// 0.680 / 0.790 against 0.852 / 0.655 / 0.778, fresh 0.832 / 0.622 /
     /// 0.762 against 0.816 / 0.577 / 0.750.
-    /// The valve at 256 was behind even at equal steps (one part an
-    /// object). docs/experiments.md has each run.
+    /// The valve at 256 was behind at equal steps in session 35 (3350
+    /// steps, stopped); its later recipe (complete boxes, box-axes deltas,
+    /// 16338 steps) at 256 led at every validation and gained (session 59,
+    /// tuned: test 0.786 / 0.504 / 0.678 against 0.753 / 0.458 / 0.657,
+    /// fresh 0.789 / 0.503 / 0.667 against 0.737 / 0.434 / 0.640), so
+    /// every shipped model now trains with 256. docs/experiments.md has
+    /// each run.
     pub batch_per_image: usize,
     pub positive_fraction: f64,
     /// RoIAlign output side for the box/class/correlation head.
