@@ -137,6 +137,17 @@ pub struct RpnConfig {
 #[serde(deny_unknown_fields)]
 pub struct RoiConfig {
     pub iou_fg: f64,
+    /// The box head's delta weights `(wx, wy, ww, wh, wa)`
+    /// ([`BoxCoder::weights`]): detectron2's `(10, 10, 5, 5, 1)`, the
+    /// presets' and that of every model saved before the field, or e.g.
+    /// Oriented R-CNN's `(10, 10, 5, 5, 10)` (mmrotate's target stds 0.1,
+    /// 0.1, 0.2, 0.2, 0.1 on radians). With `wa` 1 the L1 loss prices a 5°
+    /// turn like a shift of 0.9% of the box's side, where on a 1:8 bar it
+    /// costs more IoU than a shift of 10%: a thin part's angle is what the
+    /// loss barely sees. A training setting: inference decodes with the
+    /// weights the model was trained on.
+    #[serde(default = "detectron2_box_weights")]
+    pub box_weights: [f64; 5],
     /// RoIs sampled per training crop for the box, class and correlation
     /// heads (at most `positive_fraction` of them positive). A dense crop
     /// holds 40–120 parts, so 64 trained at most 32 of their boxes a step.
@@ -529,9 +540,11 @@ fn default_mask_score_power() -> f64 {
     2.0
 }
 
-/// detectron2's rotated box-regression weights for the RoI head; the RPN
-/// uses all ones.
-const ROI_BOX_WEIGHTS: [f64; 5] = [10.0, 10.0, 5.0, 5.0, 1.0];
+/// detectron2's rotated box-regression weights for the RoI head
+/// ([`RoiConfig::box_weights`]); the RPN uses all ones.
+fn detectron2_box_weights() -> [f64; 5] {
+    [10.0, 10.0, 5.0, 5.0, 1.0]
+}
 const RPN_BOX_WEIGHTS: [f64; 5] = [1.0, 1.0, 1.0, 1.0, 1.0];
 
 impl RoiConfig {
@@ -576,6 +589,7 @@ impl NetConfig {
             },
             roi: RoiConfig {
                 iou_fg: 0.5,
+                box_weights: detectron2_box_weights(),
                 batch_per_image: 128,
                 positive_fraction: 0.5,
                 box_pool: 7,
@@ -643,7 +657,7 @@ impl NetConfig {
     /// The box head's deltas from RoIs to boxes.
     pub fn roi_coder(&self) -> BoxCoder {
         BoxCoder {
-            weights: ROI_BOX_WEIGHTS,
+            weights: self.roi.box_weights,
             axes: self.box_deltas,
         }
     }
@@ -713,6 +727,11 @@ impl NetConfig {
         ] {
             ensure!(v >= 1, "{name} must be at least 1");
         }
+        ensure!(
+            r.box_weights.iter().all(|&w| w.is_finite() && w > 0.0),
+            "roi.box_weights must be 5 positive numbers, not {:?}",
+            r.box_weights
+        );
         ensure!(
             r.refine_passes <= 2,
             "roi.refine_passes must be 0, 1 or 2, not {}",
@@ -806,6 +825,18 @@ mod tests {
         assert_eq!(old.box_deltas, DeltaAxes::Image);
     }
 
+    /// Every model saved before `roi.box_weights` decodes with
+    /// detectron2's weights, and so do the presets.
+    #[test]
+    fn models_without_box_weights_read_detectron2_s() {
+        let c = NetConfig::preset("default", 1, 2).unwrap();
+        assert_eq!(c.roi_coder().weights, [10.0, 10.0, 5.0, 5.0, 1.0]);
+        let mut json = serde_json::to_value(&c).unwrap();
+        json["roi"].as_object_mut().unwrap().remove("box_weights");
+        let old: NetConfig = serde_json::from_value(json).unwrap();
+        assert_eq!(old.roi.box_weights, c.roi.box_weights);
+    }
+
     #[test]
     fn set_changes_one_field_and_refuses_what_would_not_build() {
         let mut c = NetConfig::preset("default", 6, 6).unwrap();
@@ -827,6 +858,9 @@ mod tests {
         d.set("box_deltas", "image").unwrap();
         assert_eq!(d.roi_coder().axes, DeltaAxes::Image);
         assert_eq!(d.rpn_coder().axes, DeltaAxes::Image);
+        d.set("roi.box_weights", "[10, 10, 5, 5, 10]").unwrap();
+        assert_eq!(d.roi_coder().weights, [10.0, 10.0, 5.0, 5.0, 10.0]);
+        assert_eq!(d.rpn_coder().weights, [1.0; 5]);
         for (key, value, says) in [
             ("roi.mask_pol", "3", "no setting"),
             ("roi", "3", "roi=3"),
@@ -852,6 +886,16 @@ mod tests {
             ),
             ("complete_boxes", "yes", "complete_boxes=yes"),
             ("box_deltas", "frame", "box_deltas=frame"),
+            (
+                "roi.box_weights",
+                "[10, 10, 5, 5]",
+                "roi.box_weights=[10, 10, 5, 5]",
+            ),
+            (
+                "roi.box_weights",
+                "[10, 10, 5, 5, 0]",
+                "roi.box_weights must be 5 positive numbers",
+            ),
         ] {
             let mut d = c.clone();
             let e = d.set(key, value).unwrap_err().to_string();
