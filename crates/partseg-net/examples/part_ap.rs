@@ -37,6 +37,7 @@ use partseg_core::mask::Mask;
 use partseg_core::rbox::{iou, RBox};
 use partseg_core::rle::{json_to_mask, mask_to_json};
 use partseg_net::checkpoint;
+use partseg_net::detector::nearest_form;
 use partseg_net::frame::paste;
 use partseg_net::infer::segment;
 use std::collections::HashMap;
@@ -136,12 +137,12 @@ fn main() -> anyhow::Result<()> {
         for (g, p, _) in &parts {
             let truth = RBox::from_array(p.rbox);
             let mask = seg.parts.iter().map(|q| g.iou(&q.mask)).fold(0.0, f64::max);
-            let rbox = seg
+            let best = seg
                 .detections
                 .iter()
-                .map(|d| iou(&d.rbox, &truth))
-                .fold(0.0, f64::max);
-            cover.add(&truth, mask, rbox);
+                .map(|d| (iou(&d.rbox, &truth), d.rbox))
+                .max_by(|a, b| a.0.total_cmp(&b.0));
+            cover.add(&truth, mask, best);
         }
         links.add(
             &owner,
@@ -212,21 +213,53 @@ fn main() -> anyhow::Result<()> {
 /// IoUs by the tilt of their long side from the image's x axis (0–30°,
 /// 30–60°, 60–90°), where image-axes box deltas
 /// ([`partseg_net::config::NetConfig::box_deltas`]) measure a shift across
-/// a bar by its short side, by both, or by its long side.
+/// a bar by its short side, by both, or by its long side. For the bars
+/// whose best box falls under IoU 0.5, what is wrong with it: the angle
+/// error, and which of its angle, centre and size, set to the truth's,
+/// would lift it to 0.5 (the box head's delta weights,
+/// [`partseg_net::config::RoiConfig::box_weights`], price these errors).
 #[derive(Default)]
 struct Cover {
     best: [Vec<(f64, f64)>; 2],
     bars_by_tilt: [Vec<f64>; 3],
+    /// The near-missed bars' angle errors (degrees) and whether the true
+    /// angle, centre, both, size, ... (subset k + 1 of the three, bits in
+    /// that order) would lift each to IoU 0.5.
+    bar_misses: Vec<(f64, [bool; 7])>,
 }
 
 impl Cover {
-    fn add(&mut self, truth: &RBox, mask: f64, rbox: f64) {
+    fn add(&mut self, truth: &RBox, mask: f64, best: Option<(f64, RBox)>) {
+        let rbox = best.map_or(0.0, |b| b.0);
         let bar = truth.w.min(truth.h) < 0.2 * truth.w.max(truth.h);
         self.best[!bar as usize].push((mask, rbox));
-        if bar {
-            let long = truth.angle + if truth.w >= truth.h { 0.0 } else { 90.0 };
-            let tilt = 90.0 - (long.rem_euclid(180.0) - 90.0).abs();
-            self.bars_by_tilt[((tilt / 30.0) as usize).min(2)].push(rbox);
+        if !bar {
+            return;
+        }
+        let long = truth.angle + if truth.w >= truth.h { 0.0 } else { 90.0 };
+        let tilt = 90.0 - (long.rem_euclid(180.0) - 90.0).abs();
+        self.bars_by_tilt[((tilt / 30.0) as usize).min(2)].push(rbox);
+        if let Some((v, det)) = best.filter(|b| b.0 > 0.0 && b.0 < 0.5) {
+            // The detection written in the truth's form: w, h and an
+            // angle within 45° of the truth's.
+            let d = nearest_form(truth, &det);
+            let t = truth;
+            // Subset k (bits: angle, centre, size) set to the truth's.
+            let fixed: [bool; 7] = std::array::from_fn(|k| {
+                let k = k + 1;
+                let (a, c, s) = (k & 1 != 0, k & 2 != 0, k & 4 != 0);
+                let pick = |on: bool, t: f64, d: f64| if on { t } else { d };
+                let f = RBox::new(
+                    pick(c, t.cx, d.cx),
+                    pick(c, t.cy, d.cy),
+                    pick(s, t.w, d.w),
+                    pick(s, t.h, d.h),
+                    pick(a, t.angle, d.angle),
+                );
+                iou(&f, t) >= 0.5
+            });
+            debug_assert!((iou(&d, t) - v).abs() < 1e-6);
+            self.bar_misses.push(((d.angle - t.angle).abs(), fixed));
         }
     }
 
@@ -256,6 +289,26 @@ impl Cover {
                 ious.len(),
                 share(0.5),
                 share(0.75)
+            );
+        }
+        let mut misses = self.bar_misses.clone();
+        misses.sort_by(|a, b| a.0.total_cmp(&b.0));
+        if let Some(med) = misses.get(misses.len() / 2) {
+            let n = misses.len() as f64;
+            let lifted = |k: usize| misses.iter().filter(|m| m.1[k]).count() as f64 / n;
+            println!(
+                "bars whose best box has IoU in (0, 0.5): {}, angle error median {:.1}°, p75 {:.1}°; \
+                 lifted to 0.5 by the true angle {:.3}, centre {:.3}, size {:.3}, \
+                 angle and centre {:.3}, angle and size {:.3}, centre and size {:.3}",
+                misses.len(),
+                med.0,
+                misses[(misses.len() - 1) * 3 / 4].0,
+                lifted(0),
+                lifted(1),
+                lifted(3),
+                lifted(2),
+                lifted(4),
+                lifted(5)
             );
         }
     }

@@ -18,7 +18,7 @@ mod detect;
 mod loss;
 
 pub use detect::{detect, part_score, PartDetection};
-pub use loss::{train_loss, LossParts};
+pub use loss::{nearest_form, train_loss, LossParts};
 
 use crate::config::NetConfig;
 use crate::model::PartNet;
