@@ -222,11 +222,21 @@ fn main() -> anyhow::Result<()> {
 struct Cover {
     best: [Vec<(f64, f64)>; 2],
     bars_by_tilt: [Vec<f64>; 3],
-    /// The near-missed bars' angle errors (degrees) and whether the true
-    /// angle, centre, both, size, ... (subset k + 1 of the three, bits in
-    /// that order) would lift each to IoU 0.5.
-    bar_misses: Vec<(f64, [bool; 7])>,
+    /// The near-missed bars' angle errors (degrees) and whether each of
+    /// [`FIXES`] would lift them to IoU 0.5.
+    bar_misses: Vec<(f64, [bool; 6])>,
 }
+
+/// Which of a near-missed box's angle, centre and size [`Cover`] sets to
+/// the truth's, by the name it prints.
+const FIXES: [(&str, [bool; 3]); 6] = [
+    ("angle", [true, false, false]),
+    ("centre", [false, true, false]),
+    ("size", [false, false, true]),
+    ("angle and centre", [true, true, false]),
+    ("angle and size", [true, false, true]),
+    ("centre and size", [false, true, true]),
+];
 
 impl Cover {
     fn add(&mut self, truth: &RBox, mask: f64, best: Option<(f64, RBox)>) {
@@ -244,10 +254,7 @@ impl Cover {
             // angle within 45° of the truth's.
             let d = nearest_form(truth, &det);
             let t = truth;
-            // Subset k (bits: angle, centre, size) set to the truth's.
-            let fixed: [bool; 7] = std::array::from_fn(|k| {
-                let k = k + 1;
-                let (a, c, s) = (k & 1 != 0, k & 2 != 0, k & 4 != 0);
+            let fixed = FIXES.map(|(_, [a, c, s])| {
                 let pick = |on: bool, t: f64, d: f64| if on { t } else { d };
                 let f = RBox::new(
                     pick(c, t.cx, d.cx),
@@ -295,20 +302,21 @@ impl Cover {
         misses.sort_by(|a, b| a.0.total_cmp(&b.0));
         if let Some(med) = misses.get(misses.len() / 2) {
             let n = misses.len() as f64;
-            let lifted = |k: usize| misses.iter().filter(|m| m.1[k]).count() as f64 / n;
+            let lifted: Vec<String> = FIXES
+                .iter()
+                .enumerate()
+                .map(|(k, (name, _))| {
+                    let share = misses.iter().filter(|m| m.1[k]).count() as f64 / n;
+                    format!("{name} {share:.3}")
+                })
+                .collect();
             println!(
                 "bars whose best box has IoU in (0, 0.5): {}, angle error median {:.1}°, p75 {:.1}°; \
-                 lifted to 0.5 by the true angle {:.3}, centre {:.3}, size {:.3}, \
-                 angle and centre {:.3}, angle and size {:.3}, centre and size {:.3}",
+                 lifted to 0.5 by the true {}",
                 misses.len(),
                 med.0,
                 misses[(misses.len() - 1) * 3 / 4].0,
-                lifted(0),
-                lifted(1),
-                lifted(3),
-                lifted(2),
-                lifted(4),
-                lifted(5)
+                lifted.join(", ")
             );
         }
     }
