@@ -21,6 +21,7 @@ use partseg_core::rbox::RBox;
 use partseg_core::{fsio, rle};
 use rand::Rng;
 use rand_distr::{Distribution, Normal};
+use rayon::prelude::*;
 use std::collections::HashMap;
 use std::path::Path;
 use std::sync::mpsc::{sync_channel, Receiver};
@@ -71,7 +72,6 @@ pub fn load_train_set(dir: &Path) -> Result<TrainSet> {
     classes.sort_by_key(|c| c.id);
     let class_of: HashMap<u64, usize> =
         classes.iter().enumerate().map(|(i, c)| (c.id, i)).collect();
-    let mut by_image: HashMap<u64, Vec<(GtPart, RBox)>> = HashMap::new();
     let mut class_parts = vec![1; classes.len()];
     let mut with_parts = 0;
     for a in &ds.coco.annotations {
@@ -79,22 +79,6 @@ pub fn load_train_set(dir: &Path) -> Result<TrainSet> {
         with_parts += 1;
         let class = class_of[&a.category_id];
         class_parts[class] = class_parts[class].max(parts.len());
-        for (k, p) in parts.iter().enumerate() {
-            if !p.has_mask {
-                continue;
-            }
-            let mask = rle::json_to_mask(&p.segmentation).with_context(|| {
-                format!(
-                    "{}: annotation {} part {k}",
-                    ds.annotations_path().display(),
-                    a.id
-                )
-            })?;
-            if let Some(g) = gt_part(mask, class, p.u, p.v.clone()) {
-                let complete = RBox::from_array(p.rbox);
-                by_image.entry(a.image_id).or_default().push((g, complete));
-            }
-        }
     }
     if with_parts == 0 {
         bail!(
@@ -102,20 +86,57 @@ pub fn load_train_set(dir: &Path) -> Result<TrainSet> {
             ds.annotations_path().display()
         );
     }
-    let mut scenes = Vec::new();
-    for info in &ds.coco.images {
-        let image = fsio::load_gray(&ds.image_path(info))?;
-        let (parts, complete) = by_image
-            .remove(&info.id)
-            .unwrap_or_default()
-            .into_iter()
-            .unzip();
-        scenes.push(Scene {
-            image,
-            parts,
-            complete,
-        });
+    // Decoding the masks and loading the images are most of a restart's
+    // few seconds (`train` goes on in a fresh process every 2 minutes), so
+    // both run on rayon's pool; `collect` keeps the serial order.
+    let decoded: Vec<(u64, GtPart, RBox)> = ds
+        .coco
+        .annotations
+        .par_iter()
+        .filter_map(|a| a.parts.as_ref().map(|parts| (a, parts)))
+        .flat_map_iter(|(a, parts)| parts.iter().enumerate().map(move |kp| (a, kp)))
+        .filter(|(_, (_, p))| p.has_mask)
+        .map(|(a, (k, p))| {
+            let mask = rle::json_to_mask(&p.segmentation).with_context(|| {
+                format!(
+                    "{}: annotation {} part {k}",
+                    ds.annotations_path().display(),
+                    a.id
+                )
+            })?;
+            let g = gt_part(mask, class_of[&a.category_id], p.u, p.v.clone());
+            Ok(g.map(|g| (a.image_id, g, RBox::from_array(p.rbox))))
+        })
+        .filter_map(Result::transpose)
+        .collect::<Result<_>>()?;
+    let mut by_image: HashMap<u64, Vec<(GtPart, RBox)>> = HashMap::new();
+    for (image_id, g, complete) in decoded {
+        by_image.entry(image_id).or_default().push((g, complete));
     }
+    let images: Vec<_> = ds
+        .coco
+        .images
+        .par_iter()
+        .map(|info| fsio::load_gray(&ds.image_path(info)))
+        .collect::<Result<_, _>>()?;
+    let scenes = ds
+        .coco
+        .images
+        .iter()
+        .zip(images)
+        .map(|(info, image)| {
+            let (parts, complete) = by_image
+                .remove(&info.id)
+                .unwrap_or_default()
+                .into_iter()
+                .unzip();
+            Scene {
+                image,
+                parts,
+                complete,
+            }
+        })
+        .collect();
     Ok(TrainSet {
         scenes,
         classes,
@@ -503,5 +524,92 @@ mod tests {
                 "{view:?}: {got:?} vs {want:?}"
             );
         }
+    }
+
+    /// A part of a bar `x0..x1` on row band `y0..y0 + 4` of a 24×16 image.
+    fn bar_part(x0: u32, x1: u32, y0: u32) -> partseg_core::coco::Part {
+        let m = Mask::from_fn(24, 16, Rect::new(0, 0, 24, 16), |x, y| {
+            (x0..x1).contains(&x) && (y0..y0 + 4).contains(&y)
+        });
+        let c = [f64::from(x0 + x1) / 2.0, f64::from(y0) + 2.0];
+        partseg_core::coco::Part {
+            segmentation: rle::mask_to_json(&m),
+            centre: c,
+            visible_centre: c,
+            u: [0.0, 0.0],
+            v: vec![],
+            rbox: [c[0], c[1], f64::from(x1 - x0), 4.0, 0.0],
+            area: m.area() as f64,
+            has_mask: true,
+        }
+    }
+
+    #[test]
+    fn train_set_keeps_each_images_parts_in_order_and_names_a_bad_image() {
+        use partseg_core::coco::{Annotation, Category, Dataset, ImageInfo, Segmentation};
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::create_dir(dir.path().join("images")).unwrap();
+        // Image i holds annotations whose parts are bars starting at x = k.
+        let bars: [&[u32]; 3] = [&[1, 3], &[5], &[2, 4, 6]];
+        let mut coco = Dataset {
+            categories: vec![Category {
+                id: 1,
+                name: "bar".into(),
+                supercategory: None,
+            }],
+            ..Dataset::default()
+        };
+        for (i, xs) in bars.iter().enumerate() {
+            let id = i as u64 + 1;
+            let name = format!("{i}.png");
+            image::GrayImage::new(24, 16)
+                .save(dir.path().join("images").join(&name))
+                .unwrap();
+            coco.images.push(ImageInfo {
+                id,
+                file_name: name,
+                width: 24,
+                height: 16,
+            });
+            for &x in xs.iter() {
+                let parts = vec![bar_part(x, x + 12, 1), bar_part(x, x + 8, 9)];
+                coco.annotations.push(Annotation {
+                    id: coco.annotations.len() as u64 + 1,
+                    image_id: id,
+                    category_id: 1,
+                    segmentation: Segmentation::Rle(parts[0].segmentation.clone()),
+                    area: 0.0,
+                    bbox: [0.0; 4],
+                    iscrowd: 0,
+                    amodal_segmentation: None,
+                    rbox: None,
+                    visible_fraction: None,
+                    parts: Some(parts),
+                });
+            }
+        }
+        let ds = DatasetDir {
+            root: dir.path().to_path_buf(),
+            coco,
+        };
+        ds.save().unwrap();
+        let set = load_train_set(dir.path()).unwrap();
+        assert_eq!(set.class_parts, vec![2]);
+        for (scene, xs) in set.scenes.iter().zip(bars) {
+            // Centroids: the 12-px bar's at (x + 6, 3), the 8-px one's at (x + 4, 11).
+            let want: Vec<(f64, f64)> = xs
+                .iter()
+                .flat_map(|&x| [(f64::from(x) + 6.0, 3.0), (f64::from(x) + 4.0, 11.0)])
+                .collect();
+            let got: Vec<(f64, f64)> = scene
+                .parts
+                .iter()
+                .map(|p| p.mask.centroid().unwrap())
+                .collect();
+            assert_eq!(got, want);
+        }
+        std::fs::write(dir.path().join("images/1.png"), b"not a png").unwrap();
+        let e = load_train_set(dir.path()).err().unwrap().to_string();
+        assert!(e.contains("1.png") && e.contains("cannot decode"), "{e}");
     }
 }
