@@ -549,7 +549,8 @@ mod tests {
         use partseg_core::coco::{Annotation, Category, Dataset, ImageInfo, Segmentation};
         let dir = tempfile::tempdir().unwrap();
         std::fs::create_dir(dir.path().join("images")).unwrap();
-        // Image i holds annotations whose parts are bars starting at x = k.
+        // Image i holds one annotation per x in bars[i]: two bars, both
+        // starting at that x, one on rows 1–4 and one on rows 9–12.
         let bars: [&[u32]; 3] = [&[1, 3], &[5], &[2, 4, 6]];
         let mut coco = Dataset {
             categories: vec![Category {
