@@ -244,6 +244,26 @@ impl PreparedBox {
         }
     }
 
+    /// This box moved by `(dx, dy)`: the lattice of anchors prepares one box
+    /// per anchor kind and moves it to each cell, no trigonometry per anchor.
+    /// Equal to preparing the moved box up to rounding of the last bit.
+    pub fn moved(&self, dx: f64, dy: f64) -> PreparedBox {
+        let b = &self.bounds;
+        PreparedBox {
+            poly: self.poly.map(|(x, y)| (x + dx, y + dy)),
+            area: self.area,
+            bounds: [b[0] + dx, b[1] + dy, b[2] + dx, b[3] + dy],
+            centre: (self.centre.0 + dx, self.centre.1 + dy),
+            axes: self.axes,
+            half: self.half,
+        }
+    }
+
+    /// The box's area, `|w·h|`.
+    pub fn area(&self) -> f64 {
+        self.area
+    }
+
     /// An upper bound of the IoU with `o`, 0 when the boxes do not overlap
     /// and NaN for NaN areas: the least of that of the axis-aligned bounds
     /// ([`iou_bound`]) and that of each box's own frame
@@ -825,6 +845,25 @@ mod tests {
             1.0,
             1e-9
         ));
+    }
+
+    #[test]
+    fn a_moved_prepared_box_is_the_prepared_moved_box() {
+        let b = RBox::new(0.0, 0.0, 22.6, 11.3, -60.0);
+        let (dx, dy) = (186.0, 94.0);
+        let moved = PreparedBox::new(&b).moved(dx, dy);
+        let direct = PreparedBox::new(&RBox::new(dx, dy, b.w, b.h, b.angle));
+        let pts = |p: &PreparedBox| {
+            let mut v: Vec<f64> = p.poly.iter().flat_map(|&(x, y)| [x, y]).collect();
+            v.extend(p.bounds);
+            v.extend([p.centre.0, p.centre.1, p.area]);
+            v.extend(p.axes.iter().flat_map(|&(x, y)| [x, y]).chain(p.half));
+            v
+        };
+        for (m, d) in pts(&moved).iter().zip(pts(&direct)) {
+            assert!(close(*m, d, 1e-12), "{m} vs {d}");
+        }
+        assert_eq!(moved.area(), b.w * b.h);
     }
 
     #[test]

@@ -4,11 +4,12 @@
 
 use partseg_core::bench::median_secs;
 use partseg_core::rbox::RBox;
+use partseg_net::anchors::AnchorLattice;
 use partseg_net::checkpoint::ModelInfo;
 use partseg_net::config::NetConfig;
 use partseg_net::data::{augment, load_train_set};
 use partseg_net::detector::{detect, normalise, train_loss};
-use partseg_net::matcher::match_boxes;
+use partseg_net::matcher::match_anchors;
 use partseg_net::train::{TrainOptions, Trainer};
 use partseg_net::Device;
 use rand::SeedableRng;
@@ -60,19 +61,14 @@ fn main() -> anyhow::Result<()> {
     // Anchor matching of one crop.
     let strides = cfg.strides();
     let s = cfg.train_size;
-    let anchors: Vec<RBox> = (0..3)
-        .flat_map(|l| {
-            cfg.anchors.level(
-                l,
-                strides[l],
-                s / strides[l] as usize,
-                s / strides[l] as usize,
-            )
-        })
+    let maps: Vec<_> = strides
+        .iter()
+        .map(|&st| (st, s / st as usize, s / st as usize))
         .collect();
+    let lattice = AnchorLattice::new(&cfg.anchors, &maps);
     let gts: Vec<RBox> = batch[0].parts.iter().map(|p| p.rbox).collect();
     let t_match = median_secs(3, || {
-        match_boxes(&anchors, &gts, 0.6, 0.3, true);
+        match_anchors(&lattice, &gts, 0.6, 0.3);
     });
     println!(
         "{preset} crop {s}: augment {:.0} ms, loss fwd {:.0} ms, full step {:.0} ms (batch 2), anchor match {:.0} ms/crop ({} anchors, {} parts)",
@@ -80,7 +76,7 @@ fn main() -> anyhow::Result<()> {
         t_loss * 1e3,
         t_step * 1e3,
         t_match * 1e3,
-        anchors.len(),
+        lattice.boxes().len(),
         gts.len()
     );
     let img = &set.scenes[0].image;

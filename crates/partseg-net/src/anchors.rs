@@ -18,7 +18,7 @@
 //! steps (validation AP50 / AP75 0.529 / 0.245 against 0.541 / 0.225; session
 //! 51), so behind at the same time.
 
-use partseg_core::rbox::RBox;
+use partseg_core::rbox::{PreparedBox, RBox};
 
 /// Which anchors a level carries.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -67,6 +67,113 @@ impl AnchorSpec {
     }
 }
 
+/// The anchors of every level of one input size, in [`AnchorSpec::level`]'s
+/// order, levels one after the other (the RPN outputs' concatenation), with
+/// what finds the anchors near a box without looking at the others: a
+/// ground truth's matches lie in a window of each kind's cell lattice.
+pub struct AnchorLattice {
+    boxes: Vec<RBox>,
+    levels: Vec<LatticeLevel>,
+}
+
+/// One level's cell lattice and anchor kinds.
+struct LatticeLevel {
+    /// Index of the level's first anchor in [`AnchorLattice::boxes`].
+    start: usize,
+    stride: f64,
+    rows: usize,
+    cols: usize,
+    /// Per kind: the anchor prepared at the origin and the half extents of
+    /// its axis-aligned bounds.
+    kinds: Vec<(PreparedBox, [f64; 2])>,
+}
+
+impl AnchorLattice {
+    /// The anchors of levels of `(stride, rows, cols)`, level `l` with size
+    /// `spec.sizes[l]`.
+    pub fn new(spec: &AnchorSpec, maps: &[(f64, usize, usize)]) -> AnchorLattice {
+        let mut lattice = AnchorLattice {
+            boxes: Vec::new(),
+            levels: Vec::new(),
+        };
+        for (l, &(stride, rows, cols)) in maps.iter().enumerate() {
+            let kinds = (0..spec.per_cell())
+                .map(|kind| {
+                    let a = spec.anchor(l, stride, 1, kind, 1);
+                    let b = a.bounds();
+                    let at_origin = RBox::new(0.0, 0.0, a.w, a.h, a.angle);
+                    let half = [(b[2] - b[0]) / 2.0, (b[3] - b[1]) / 2.0];
+                    (PreparedBox::new(&at_origin), half)
+                })
+                .collect();
+            lattice.levels.push(LatticeLevel {
+                start: lattice.boxes.len(),
+                stride,
+                rows,
+                cols,
+                kinds,
+            });
+            lattice.boxes.extend(spec.level(l, stride, rows, cols));
+        }
+        lattice
+    }
+
+    /// Every anchor, levels concatenated.
+    pub fn boxes(&self) -> &[RBox] {
+        &self.boxes
+    }
+
+    /// The anchors of level `l`.
+    pub fn level(&self, l: usize) -> &[RBox] {
+        let start = self.levels[l].start;
+        let end = self.levels.get(l + 1).map_or(self.boxes.len(), |n| n.start);
+        &self.boxes[start..end]
+    }
+
+    /// Calls `f(index, prepared anchor)` for each anchor whose bounds may
+    /// meet `bounds` (`[x0, y0, x1, y1]`; every anchor that does, and a
+    /// cell's margin more) among the kinds `keep` accepts (given a kind's
+    /// anchor prepared at the origin). Non-finite bounds meet nothing.
+    pub fn near(
+        &self,
+        bounds: &[f64; 4],
+        keep: impl Fn(&PreparedBox) -> bool,
+        mut f: impl FnMut(usize, &PreparedBox),
+    ) {
+        if !bounds.iter().all(|v| v.is_finite()) {
+            return;
+        }
+        for lv in &self.levels {
+            let cells = lv.rows * lv.cols;
+            // Cells whose centre (i + 0.5)·stride lies within [lo, hi],
+            // widened by one for rounding, clamped to the map.
+            let span = |lo: f64, hi: f64, n: usize| {
+                let first = (lo / lv.stride - 0.5).ceil() - 1.0;
+                let last = (hi / lv.stride - 0.5).floor() + 1.0;
+                let top = n as f64 - 1.0;
+                (first.max(0.0) as usize, last.min(top))
+            };
+            for (kind, (at_origin, [ex, ey])) in lv.kinds.iter().enumerate() {
+                if !keep(at_origin) {
+                    continue;
+                }
+                let (c0, c1) = span(bounds[0] - ex, bounds[2] + ex, lv.cols);
+                let (r0, r1) = span(bounds[1] - ey, bounds[3] + ey, lv.rows);
+                if c1 < c0 as f64 || r1 < r0 as f64 {
+                    continue;
+                }
+                for r in r0..=r1 as usize {
+                    for c in c0..=c1 as usize {
+                        let k = lv.start + kind * cells + r * lv.cols + c;
+                        let a = &self.boxes[k];
+                        f(k, &at_origin.moved(a.cx, a.cy));
+                    }
+                }
+            }
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -87,6 +194,62 @@ mod tests {
         // Ratio 0.25: w = 32, h = 8 (area kept).
         let thin = a[3 * 15];
         assert!((thin.w - 32.0).abs() < 1e-12 && (thin.h - 8.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_lattice_finds_every_anchor_whose_bounds_meet_a_box() {
+        use rand::{Rng, SeedableRng};
+        let spec = AnchorSpec {
+            sizes: vec![16.0, 32.0],
+            aspect_ratios: vec![1.0, 0.25],
+            angles: vec![-60.0, 0.0, 30.0],
+        };
+        let lattice = AnchorLattice::new(&spec, &[(4.0, 10, 12), (8.0, 5, 6)]);
+        assert_eq!(lattice.boxes().len(), 6 * (120 + 30));
+        assert_eq!(lattice.level(1), &spec.level(1, 8.0, 5, 6)[..]);
+        let meet = |a: &[f64; 4], b: &[f64; 4]| {
+            a[0] <= b[2] && b[0] <= a[2] && a[1] <= b[3] && b[1] <= a[3]
+        };
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        for _ in 0..200 {
+            let g = RBox::new(
+                rng.gen_range(-20.0..70.0),
+                rng.gen_range(-20.0..60.0),
+                rng.gen_range(1.0..40.0),
+                rng.gen_range(1.0..10.0),
+                rng.gen_range(-90.0..90.0),
+            );
+            let gb = g.bounds();
+            let mut found = Vec::new();
+            lattice.near(
+                &gb,
+                |_| true,
+                |k, p| {
+                    let direct = PreparedBox::new(&lattice.boxes()[k]);
+                    assert!((p.iou_upper(&direct) - 1.0).abs() < 1e-9);
+                    found.push(k);
+                },
+            );
+            let mut sorted = found.clone();
+            sorted.sort_unstable();
+            sorted.dedup();
+            assert_eq!(sorted.len(), found.len(), "an anchor found twice");
+            for (k, a) in lattice.boxes().iter().enumerate() {
+                if meet(&a.bounds(), &gb) {
+                    assert!(sorted.binary_search(&k).is_ok(), "{a:?} missed for {g:?}");
+                }
+            }
+        }
+        // Bounds over the whole map find every anchor of the kinds kept:
+        // here those of area 32², level 1.
+        let everywhere = [0.0, 0.0, 48.0, 40.0];
+        let mut found = Vec::new();
+        lattice.near(&everywhere, |p| p.area() > 500.0, |k, _| found.push(k));
+        assert_eq!(found.len(), 180);
+        assert!(found.iter().all(|&k| k >= 720));
+        lattice.near(&everywhere, |_| false, |k, _| found.push(k));
+        lattice.near(&[f64::NAN, 0.0, 1.0, 1.0], |_| true, |k, _| found.push(k));
+        assert_eq!(found.len(), 180);
     }
 
     #[test]

@@ -2,6 +2,7 @@
 //! sampling of the matched set (detectron2's `Matcher` and
 //! `subsample_labels`).
 
+use crate::anchors::AnchorLattice;
 use partseg_core::rbox::{iou, BoundsGrid, PreparedBox, RBox};
 use rand::seq::SliceRandom;
 use rand::Rng;
@@ -19,24 +20,14 @@ pub enum Label {
 }
 
 /// Labels `boxes` against `gts`: best IoU ≥ `hi` → positive, < `lo` →
-/// negative, else ignored. With `low_quality`, every ground truth also
-/// claims the boxes that reach its highest IoU (so thin parts that no
-/// anchor overlaps well still get a positive).
+/// negative, else ignored; a box that two ground truths reach equally goes
+/// to the first (the RoI head's rule; anchors also take low-quality
+/// matches, [`match_anchors`]).
 ///
-/// Exact IoUs (polygon clipping) are computed only where they can matter:
-/// for pairs whose IoU bounds may reach `lo` ([`PreparedBox::may_reach`]),
-/// and, for the few ground truths that no box reaches `lo` with, for all
-/// their overlapping boxes. The labels are those of computing every IoU.
-pub fn match_boxes(
-    boxes: &[RBox],
-    gts: &[RBox],
-    hi: f64,
-    lo: f64,
-    low_quality: bool,
-) -> Vec<Label> {
-    if gts.is_empty() {
-        return vec![Label::Negative; boxes.len()];
-    }
+/// Exact IoUs (polygon clipping) are computed only for pairs whose IoU
+/// bounds may reach `lo` ([`PreparedBox::may_reach`]). The labels are those
+/// of computing every IoU.
+pub fn match_boxes(boxes: &[RBox], gts: &[RBox], hi: f64, lo: f64) -> Vec<Label> {
     let gf: Vec<PreparedBox> = gts.iter().map(PreparedBox::new).collect();
     let mut grid = BoundsGrid::new(&gf, GRID_CELL);
     for (j, g) in gf.iter().enumerate() {
@@ -69,73 +60,125 @@ pub fn match_boxes(
             },
         )
         .collect();
-    let mut labels: Vec<Label> = pairs
-        .iter()
-        .map(|ps| threshold(ps.iter().cloned(), hi, lo))
-        .collect();
-    if low_quality {
-        let mut top = vec![0.0f64; gts.len()];
-        for ps in &pairs {
-            for &(j, v) in ps {
-                top[j] = top[j].max(v);
-            }
-        }
-        for (k, ps) in pairs.iter().enumerate() {
-            for &(j, v) in ps {
-                if v >= top[j] - 1e-9 {
-                    labels[k] = Label::Positive(j);
-                }
-            }
-        }
-        for j in (0..gts.len()).filter(|&j| top[j] < lo) {
-            claim_best(boxes, &gts[j], j, &mut labels);
+    let mut per_gt = vec![Vec::new(); gts.len()];
+    for (i, ps) in pairs.iter().enumerate() {
+        for &(j, v) in ps {
+            per_gt[j].push((i, v));
         }
     }
-    labels
+    labels(boxes.len(), gts, per_gt, hi, lo, None::<fn(&RBox) -> _>)
+}
+
+/// [`match_boxes`] of the anchors of `lattice` with low-quality matches
+/// (the RPN's rule): every ground truth also claims the anchors that reach
+/// its highest IoU, in ground-truth order, so thin parts that no anchor
+/// overlaps well still get a positive. Found from the ground truths' side:
+/// each looks only at the anchors of kinds whose area may reach `lo` and
+/// whose bounds may meet its own ([`AnchorLattice::near`]), a few thousand
+/// of the tens of thousands, and, when none reaches `lo`, at every anchor
+/// whose bounds meet its own.
+pub fn match_anchors(lattice: &AnchorLattice, gts: &[RBox], hi: f64, lo: f64) -> Vec<Label> {
+    let anchors = lattice.boxes();
+    let per_gt: Vec<Vec<(usize, f64)>> = gts
+        .par_iter()
+        .map(|g| {
+            let pg = PreparedBox::new(g);
+            let area_reaches = |a: &PreparedBox| {
+                let (x, y) = (a.area(), pg.area());
+                x.min(y) >= lo * x.max(y)
+            };
+            let mut out = Vec::new();
+            lattice.near(&g.bounds(), area_reaches, |k, a| {
+                if a.may_reach(&pg, lo) {
+                    let v = iou(&anchors[k], g);
+                    if v > 0.0 && v >= lo {
+                        out.push((k, v));
+                    }
+                }
+            });
+            out
+        })
+        .collect();
+    let overlaps = |g: &RBox| {
+        let mut out = Vec::new();
+        lattice.near(
+            &g.bounds(),
+            |_| true,
+            |k, _| {
+                out.push((k, iou(&anchors[k], g)));
+            },
+        );
+        out
+    };
+    labels(anchors.len(), gts, per_gt, hi, lo, Some(overlaps))
 }
 
 /// Cell side (pixels) of the grid the ground truths are filed on: a box
 /// looks only at the ground truths of the cells its bounds touch.
 const GRID_CELL: f64 = 16.0;
 
-/// The label of a box from its (ground truth, IoU) pairs: the best IoU
-/// against the thresholds.
-fn threshold(pairs: impl Iterator<Item = (usize, f64)>, hi: f64, lo: f64) -> Label {
-    let (j, v) = pairs.fold((0, 0.0), |acc, x| if x.1 > acc.1 { x } else { acc });
-    if v >= hi {
-        Label::Positive(j)
-    } else if v < lo {
-        Label::Negative
-    } else {
-        Label::Ignore
+/// The labels of `n` boxes from each ground truth's (box, IoU) pairs with
+/// IoU ≥ `lo` (and > 0), in any order within a ground truth. With
+/// `overlaps` (every box with an IoU > 0 with a ground truth, a superset
+/// allowed), the low-quality claims: ground truths that no box reaches `lo`
+/// with look at those.
+fn labels(
+    n: usize,
+    gts: &[RBox],
+    per_gt: Vec<Vec<(usize, f64)>>,
+    hi: f64,
+    lo: f64,
+    overlaps: Option<impl Fn(&RBox) -> Vec<(usize, f64)> + Sync>,
+) -> Vec<Label> {
+    if gts.is_empty() {
+        return vec![Label::Negative; n];
     }
-}
-
-/// Marks the boxes with the highest IoU > 0 with ground truth `j` as its
-/// positives. Clips only the boxes whose circumscribed circle meets the
-/// ground truth's: the others cannot overlap it.
-fn claim_best(boxes: &[RBox], gt: &RBox, j: usize, labels: &mut [Label]) {
-    let radius = |b: &RBox| 0.5 * b.w.hypot(b.h);
-    let gt_radius = radius(gt);
-    let ious: Vec<f64> = boxes
-        .par_iter()
-        .map(|b| {
-            if (b.cx - gt.cx).hypot(b.cy - gt.cy) <= radius(b) + gt_radius {
-                iou(b, gt)
+    // Ground truths in order, strict `>`: ties go to the first.
+    let mut best = vec![(0, 0.0f64); n];
+    for (j, ps) in per_gt.iter().enumerate() {
+        for &(k, v) in ps {
+            if v > best[k].1 {
+                best[k] = (j, v);
+            }
+        }
+    }
+    let mut labels: Vec<Label> = best
+        .iter()
+        .map(|&(j, v)| {
+            if v >= hi {
+                Label::Positive(j)
+            } else if v < lo {
+                Label::Negative
             } else {
-                0.0
+                Label::Ignore
             }
         })
         .collect();
-    let top = ious.iter().cloned().fold(0.0, f64::max);
-    if top <= 0.0 {
-        return;
-    }
-    for (k, &v) in ious.iter().enumerate() {
-        if v >= top - 1e-9 {
-            labels[k] = Label::Positive(j);
+    let Some(overlaps) = overlaps else {
+        return labels;
+    };
+    let weak: Vec<Vec<(usize, f64)>> = gts
+        .par_iter()
+        .zip(&per_gt)
+        .map(|(g, ps)| {
+            if ps.is_empty() {
+                overlaps(g)
+            } else {
+                Vec::new()
+            }
+        })
+        .collect();
+    // Ground truths in order: a box that is the best of two goes to the last.
+    for (j, (ps, weak)) in per_gt.iter().zip(&weak).enumerate() {
+        let ps = if ps.is_empty() { weak } else { ps };
+        let top = ps.iter().map(|p| p.1).fold(0.0, f64::max);
+        for &(k, v) in ps {
+            if top > 0.0 && v >= top - 1e-9 {
+                labels[k] = Label::Positive(j);
+            }
         }
     }
+    labels
 }
 
 /// Picks at most `total` labelled boxes, at most `total · pos_fraction`
@@ -166,7 +209,7 @@ mod tests {
     use rand::SeedableRng;
 
     #[test]
-    fn thresholds_and_low_quality_matches() {
+    fn thresholds_label_boxes() {
         let gt = [RBox::new(50.0, 50.0, 40.0, 10.0, 30.0)];
         let boxes = [
             RBox::new(50.0, 50.0, 40.0, 10.0, 30.0),  // IoU 1
@@ -174,33 +217,48 @@ mod tests {
             RBox::new(50.0, 50.0, 40.0, 10.0, 120.0), // crossing: low
             RBox::new(200.0, 50.0, 40.0, 10.0, 30.0), // far
         ];
-        let l = match_boxes(&boxes, &gt, 0.7, 0.3, false);
+        let l = match_boxes(&boxes, &gt, 0.7, 0.3);
         assert_eq!(l[0], Label::Positive(0));
         assert_eq!(l[1], Label::Positive(0));
         assert_eq!(l[2], Label::Negative);
         assert_eq!(l[3], Label::Negative);
-        // Only poor boxes: the best one becomes positive with low_quality.
-        let poor = [boxes[2], boxes[3]];
-        assert_eq!(match_boxes(&poor, &gt, 0.7, 0.3, false)[0], Label::Negative);
         assert_eq!(
-            match_boxes(&poor, &gt, 0.7, 0.3, true)[0],
-            Label::Positive(0)
+            match_boxes(&boxes[2..], &gt, 0.7, 0.3),
+            [Label::Negative; 2]
         );
-        assert_eq!(match_boxes(&poor, &gt, 0.7, 0.3, true)[1], Label::Negative);
     }
 
     /// Every IoU computed, the rule of the docs: the reference the
     /// bounded matcher must agree with.
-    fn brute_force(boxes: &[RBox], gts: &[RBox], hi: f64, lo: f64) -> Vec<Label> {
+    fn brute_force(
+        boxes: &[RBox],
+        gts: &[RBox],
+        hi: f64,
+        lo: f64,
+        low_quality: bool,
+    ) -> Vec<Label> {
         let ious: Vec<Vec<f64>> = boxes
             .iter()
             .map(|b| gts.iter().map(|g| iou(b, g)).collect())
             .collect();
         let mut labels: Vec<Label> = ious
             .iter()
-            .map(|row| threshold(row.iter().cloned().enumerate(), hi, lo))
+            .map(|row| {
+                let (j, v) =
+                    row.iter().enumerate().fold(
+                        (0, 0.0),
+                        |acc, (j, &v)| if v > acc.1 { (j, v) } else { acc },
+                    );
+                if v >= hi {
+                    Label::Positive(j)
+                } else if v < lo {
+                    Label::Negative
+                } else {
+                    Label::Ignore
+                }
+            })
             .collect();
-        for j in 0..gts.len() {
+        for j in (0..gts.len()).filter(|_| low_quality) {
             let top = ious.iter().map(|r| r[j]).fold(0.0, f64::max);
             for (k, r) in ious.iter().enumerate() {
                 if top > 0.0 && r[j] >= top - 1e-9 {
@@ -225,14 +283,62 @@ mod tests {
             )
         };
         for trial in 0..20 {
-            let gts: Vec<RBox> = (0..8).map(|_| rbox(&mut rng, 60.0)).collect();
+            let mut gts: Vec<RBox> = (0..8).map(|_| rbox(&mut rng, 60.0)).collect();
+            // A duplicate ties with its original everywhere.
+            gts.push(gts[trial % 8]);
             let boxes: Vec<RBox> = (0..400).map(|_| rbox(&mut rng, 90.0)).collect();
             assert_eq!(
-                match_boxes(&boxes, &gts, 0.6, 0.3, true),
-                brute_force(&boxes, &gts, 0.6, 0.3),
+                match_boxes(&boxes, &gts, 0.6, 0.3),
+                brute_force(&boxes, &gts, 0.6, 0.3, false),
                 "trial {trial}"
             );
         }
+        assert!(match_boxes(&[rbox(&mut rng, 9.0)], &[], 0.6, 0.3) == [Label::Negative]);
+    }
+
+    #[test]
+    fn anchor_matching_agrees_with_every_iou_computed() {
+        use crate::anchors::AnchorSpec;
+        use rand::Rng;
+        let spec = AnchorSpec {
+            sizes: vec![16.0, 32.0, 64.0],
+            aspect_ratios: vec![1.0, 0.5, 0.25],
+            angles: vec![-60.0, -30.0, 0.0, 30.0, 60.0, 90.0],
+        };
+        let lattice = AnchorLattice::new(&spec, &[(4.0, 24, 32), (8.0, 12, 16), (16.0, 6, 8)]);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        for trial in 0..6 {
+            // Parts on and beyond the 128 × 96 crop, some tiny (no anchor
+            // reaches 0.3 with them: low-quality claims).
+            let mut gts: Vec<RBox> = (0..10)
+                .map(|_| {
+                    let w = rng.gen_range(2.0..70.0);
+                    RBox::new(
+                        rng.gen_range(-10.0..138.0),
+                        rng.gen_range(-10.0..106.0),
+                        w,
+                        w * rng.gen_range(0.1..1.0),
+                        rng.gen_range(-90.0..90.0),
+                    )
+                })
+                .collect();
+            gts.push(gts[trial]);
+            let expected = brute_force(lattice.boxes(), &gts, 0.6, 0.3, true);
+            assert_eq!(
+                match_anchors(&lattice, &gts, 0.6, 0.3),
+                expected,
+                "trial {trial}"
+            );
+            assert!(expected.iter().any(|l| matches!(l, Label::Positive(_))));
+        }
+        // A 3 × 1 part: no anchor reaches 0.3, its best ones are claimed.
+        let speck = [RBox::new(50.0, 50.0, 3.0, 1.0, 10.0)];
+        let labels = match_anchors(&lattice, &speck, 0.6, 0.3);
+        assert!(labels.contains(&Label::Positive(0)));
+        assert_eq!(labels, brute_force(lattice.boxes(), &speck, 0.6, 0.3, true));
+        assert!(match_anchors(&lattice, &[], 0.6, 0.3)
+            .iter()
+            .all(|l| *l == Label::Negative));
     }
 
     #[test]

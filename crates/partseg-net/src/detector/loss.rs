@@ -9,10 +9,11 @@
 use super::{
     box_frame, context_box, fine_op, floats, ints, mask_box, pool, tensor, GtPart, TrainImage,
 };
+use crate::anchors::AnchorLattice;
 use crate::config::NetConfig;
 use crate::frame;
 use crate::losses::{bce_with_logits, cross_entropy, smooth_l1};
-use crate::matcher::{match_boxes, sample, Label};
+use crate::matcher::{match_anchors, match_boxes, sample, Label};
 use crate::model::{PartNet, FINE_STRIDE};
 use crate::proposals::{deltas_at, proposals_of};
 use crate::roi_align::RoiAlignRotated;
@@ -77,7 +78,7 @@ pub fn nearest_form(src: &RBox, dst: &RBox) -> RBox {
 /// Everything the RPN gives for a batch, on the CPU, per image and level.
 pub(super) struct RpnCpu {
     coder: BoxCoder,
-    anchors: Vec<Vec<RBox>>,
+    anchors: AnchorLattice,
     logits: Vec<Vec<Vec<f32>>>,
     deltas: Vec<Vec<Vec<f32>>>,
 }
@@ -90,11 +91,11 @@ impl RpnCpu {
         post: usize,
         nms_thresh: f64,
     ) -> Vec<(RBox, f32)> {
-        let tables: Vec<_> = (0..self.anchors.len())
+        let tables: Vec<_> = (0..self.logits[b].len())
             .map(|l| {
                 move |k: usize| {
                     let d = deltas_at(&self.deltas[b][l], k);
-                    self.coder.decode(&self.anchors[l][k], d)
+                    self.coder.decode(&self.anchors.level(l)[k], d)
                 }
             })
             .collect();
@@ -109,15 +110,18 @@ pub(super) fn rpn_to_cpu(
 ) -> RpnCpu {
     let strides = cfg.strides();
     let batch = rpn[0].0.dims()[0];
+    let maps: Vec<_> = feats
+        .iter()
+        .zip(&strides)
+        .map(|(f, &s)| (s, f.dims()[2], f.dims()[3]))
+        .collect();
     let mut out = RpnCpu {
         coder: cfg.rpn_coder(),
-        anchors: Vec::new(),
+        anchors: AnchorLattice::new(&cfg.anchors, &maps),
         logits: vec![Vec::new(); batch],
         deltas: vec![Vec::new(); batch],
     };
-    for (l, (obj, del)) in rpn.iter().enumerate() {
-        let [_, _, h, w] = feats[l].dims();
-        out.anchors.push(cfg.anchors.level(l, strides[l], h, w));
+    for (obj, del) in rpn {
         let n = obj.dims()[1];
         let o = floats(obj.clone().detach());
         let d = floats(del.clone().detach());
@@ -161,7 +165,7 @@ fn roi_targets(
     let mut cand: Vec<RBox> = props.iter().map(|p| p.0).collect();
     cand.extend(gts.iter().map(|g| g.rbox));
     let gt_boxes: Vec<RBox> = gts.iter().map(|g| g.rbox).collect();
-    let labels = match_boxes(&cand, &gt_boxes, cfg.roi.iou_fg, cfg.roi.iou_fg, false);
+    let labels = match_boxes(&cand, &gt_boxes, cfg.roi.iou_fg, cfg.roi.iou_fg);
     let (pos, neg) = sample(
         &labels,
         cfg.roi.batch_per_image,
@@ -218,7 +222,6 @@ pub fn train_loss(
     let (feats, fine) = net.backbone.forward_fine(batch_tensor(images, &device));
     let rpn = net.rpn.forward(&feats);
     let cpu = rpn_to_cpu(cfg, &feats, &rpn);
-    let anchors: Vec<RBox> = cpu.anchors.concat();
     let mut sum = LossSum {
         total: None,
         parts: LossParts::default(),
@@ -239,7 +242,7 @@ pub fn train_loss(
     let (mut ctx_pooled, mut fine_pooled) = (vec![], vec![]);
     let mut mask_classes = vec![];
     for (b, im) in images.iter().enumerate() {
-        rpn_loss(&mut sum, cfg, &rpn, b, &anchors, im, rng);
+        rpn_loss(&mut sum, cfg, &rpn, b, &cpu.anchors, im, rng);
         let props = cpu.proposals(
             b,
             cfg.rpn.pre_nms_train,
@@ -324,13 +327,14 @@ fn rpn_loss(
     cfg: &NetConfig,
     rpn: &[(Tensor<2>, Tensor<3>)],
     b: usize,
-    anchors: &[RBox],
+    lattice: &AnchorLattice,
     im: &TrainImage,
     rng: &mut impl Rng,
 ) {
     let device = rpn[0].0.device();
     let gt_boxes: Vec<RBox> = im.parts.iter().map(|g| g.rbox).collect();
-    let labels = match_boxes(anchors, &gt_boxes, cfg.rpn.iou_high, cfg.rpn.iou_low, true);
+    let labels = match_anchors(lattice, &gt_boxes, cfg.rpn.iou_high, cfg.rpn.iou_low);
+    let anchors = lattice.boxes();
     let (pos, neg) = sample(
         &labels,
         cfg.rpn.batch_per_image,
