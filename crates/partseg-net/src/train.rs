@@ -68,6 +68,10 @@ pub struct TrainOptions {
     /// this long (after at least one step), so that the caller can go on
     /// in a fresh process with [`Trainer::resume`].
     pub pause_after: Option<Duration>,
+    /// Save (not validated) once this much time has passed since the last
+    /// save of this process, validations' included, so that a run that is
+    /// killed loses at most that much training.
+    pub save_every: Option<Duration>,
 }
 
 impl Default for TrainOptions {
@@ -84,6 +88,7 @@ impl Default for TrainOptions {
             seed: 0,
             val_every: 500,
             pause_after: None,
+            save_every: None,
         }
     }
 }
@@ -281,9 +286,10 @@ impl Trainer {
     }
 
     /// Runs until `opts.steps` or the time limit; validates and saves every
-    /// `val_every` steps and at the end. Or until `opts.pause_after`: then
-    /// it saves without validating, and the model folder holds no
-    /// validation figures until the next validation.
+    /// `val_every` steps and at the end, and saves without validating at
+    /// `opts.save_every`. Or until `opts.pause_after`: then it saves
+    /// without validating. A model folder saved without validating holds
+    /// no validation figures until the next validation.
     pub fn run(
         &mut self,
         set: &TrainSet,
@@ -307,6 +313,7 @@ impl Trainer {
         let spent = || earlier + t0.elapsed();
         let finished = |step: usize| step >= o.steps || o.time_limit.is_some_and(|l| spent() >= l);
         let mut saved = None;
+        let mut last_save = Instant::now();
         while !finished(self.info.step) {
             let batch = rx
                 .recv()
@@ -321,14 +328,20 @@ impl Trainer {
             });
             if o.val_every > 0 && self.info.step.is_multiple_of(o.val_every) {
                 self.checkpoint(val, out, obs, spent)?;
-                saved = Some(self.info.step);
+                (saved, last_save) = (Some(self.info.step), Instant::now());
             }
-            if !finished(self.info.step) && o.pause_after.is_some_and(|p| t0.elapsed() >= p) {
-                if saved != Some(self.info.step) {
-                    self.info.train_seconds = spent().as_secs_f64();
-                    self.info.val = None;
-                    self.save(out)?;
-                }
+            if finished(self.info.step) {
+                break;
+            }
+            let pause = o.pause_after.is_some_and(|p| t0.elapsed() >= p);
+            let due = o.save_every.is_some_and(|p| last_save.elapsed() >= p);
+            if (pause || due) && saved != Some(self.info.step) {
+                self.info.train_seconds = spent().as_secs_f64();
+                self.info.val = None;
+                self.save(out)?;
+                (saved, last_save) = (Some(self.info.step), Instant::now());
+            }
+            if pause {
                 return Ok(Outcome::Paused);
             }
         }

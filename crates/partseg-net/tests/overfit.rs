@@ -279,9 +279,22 @@ fn a_fine_mask_head_trains_and_round_trips() {
     };
     let optim_bytes = || std::fs::metadata(out.join("optimizer.bin")).unwrap().len();
     let paused_bytes = optim_bytes();
-    let mut tr = Trainer::resume(&out, whole, &device).unwrap();
+    let mut tr = Trainer::resume(&out, whole.clone(), &device).unwrap();
     let finished = tr.run(&set, None, &out, &mut Log(Vec::new())).unwrap();
     assert_eq!((finished, tr.info.step), (Outcome::Finished, 20));
+    assert_loads_back_identical(&tr, &out, &sc);
+    // Saves while going on (here after every step): each step finds the
+    // folder saved at the step before it.
+    let every_step = TrainOptions {
+        steps: 23,
+        save_every: Some(Duration::ZERO),
+        ..whole
+    };
+    let mut tr = Trainer::resume(&out, every_step, &device).unwrap();
+    let mut peek = SavedSteps(out.clone(), Vec::new());
+    let finished = tr.run(&set, None, &out, &mut peek).unwrap();
+    assert_eq!((finished, tr.info.step), (Outcome::Finished, 23));
+    assert_eq!(peek.1, [20, 21, 22]);
     assert_loads_back_identical(&tr, &out, &sc);
     // The resumed run found Adam's state of each parameter under the same
     // id and saved it once, instead of a second, fresh state beside it (the
@@ -308,6 +321,14 @@ fn a_fine_mask_head_trains_and_round_trips() {
         std::fs::write(&json, text.replace(from, to)).unwrap();
         let err = format!("{:#}", checkpoint::load(&out, &device).err().unwrap());
         assert!(err.contains(says), "{err}");
+    }
+}
+
+/// The step of the model saved in a folder, read at every step.
+struct SavedSteps(std::path::PathBuf, Vec<usize>);
+impl Observer for SavedSteps {
+    fn step(&mut self, _r: &StepReport) {
+        self.1.push(checkpoint::load_info(&self.0).unwrap().step);
     }
 }
 

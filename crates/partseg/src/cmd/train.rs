@@ -68,18 +68,20 @@ pub struct Args {
     pub seed: u64,
     /// Save and go on in a fresh process (this program again, resuming
     /// --out with the same flags) after every this many minutes of
-    /// training; 0: never. Why: on some VMs a training process runs ever
-    /// slower as it ages while a fresh one resumed from its model runs at
-    /// full speed. On this project's VM a process took 1.1× a fresh
-    /// one's time per step after 2 minutes and 1.8× after 10; with a
-    /// restart every minute, 6 minutes of steps held a fresh process's
-    /// speed, each restart costing 2.5–4 s (docs/experiments.md, session 38).
-    /// Those runs computed with subnormals; with them flushed (session 40)
-    /// a 10-minute-old process was no slower than a fresh one, and in
-    /// session 41 a 25-minute valve run without restarts kept the pace of
-    /// one with them; the default may go to 0 once a whole run shows it.
-    #[arg(long, default_value_t = 2.0)]
+    /// training; 0: never. Why it exists: on some VMs a process that
+    /// computed with subnormals ran ever slower as it aged (1.1× a fresh
+    /// one's time per step after 2 minutes, 1.8× after 10; session 38).
+    /// Why 0 is the default: with subnormals flushed (session 40) a whole
+    /// 14039-step wrench run in one process kept its pace for 50 minutes
+    /// (143–177 s per 500 steps from its first to its last; session 62),
+    /// and a restart costs ~2 s.
+    #[arg(long, default_value_t = 0.0)]
     pub restart_every: f64,
+    /// Save (without validating) every this many minutes, so that a run
+    /// that is stopped loses at most that; 0: only at validations and the
+    /// end.
+    #[arg(long, default_value_t = 2.0)]
+    pub save_every: f64,
     /// Output model folder.
     #[arg(long)]
     pub out: PathBuf,
@@ -154,11 +156,13 @@ fn train(args: &Args) -> Result<Outcome> {
             bail!("--minutes must be a positive number, not {m}");
         }
     }
-    if !(args.restart_every.is_finite() && args.restart_every >= 0.0) {
-        bail!(
-            "--restart-every must be a number of minutes (0: never), not {}",
-            args.restart_every
-        );
+    for (flag, m) in [
+        ("--restart-every", args.restart_every),
+        ("--save-every", args.save_every),
+    ] {
+        if !(m.is_finite() && m >= 0.0) {
+            bail!("{flag} must be a number of minutes (0: never), not {m}");
+        }
     }
     if args.resume.is_some() && !args.set.is_empty() {
         bail!("--set changes a new model's settings; a resumed model keeps its own");
@@ -176,8 +180,8 @@ fn train(args: &Args) -> Result<Outcome> {
         schedule: args.schedule,
         val_every: args.val_every,
         seed: args.seed,
-        pause_after: (args.restart_every > 0.0)
-            .then(|| Duration::from_secs_f64(args.restart_every * 60.0)),
+        pause_after: minutes(args.restart_every),
+        save_every: minutes(args.save_every),
         ..TrainOptions::default()
     };
     let device = partseg_net::device();
@@ -284,6 +288,11 @@ fn go_on(args: &Args) -> Result<()> {
     ))
 }
 
+/// A number of minutes as a duration, `None` for 0 (never).
+fn minutes(m: f64) -> Option<Duration> {
+    (m > 0.0).then(|| Duration::from_secs_f64(m * 60.0))
+}
+
 /// This program's file. On Linux through /proc, which runs the same
 /// program even after a rebuild has replaced the file.
 fn this_program() -> Result<PathBuf> {
@@ -312,6 +321,7 @@ fn continuation(a: &Args) -> Vec<OsString> {
     flag("--val-every", a.val_every.to_string().into());
     flag("--seed", a.seed.to_string().into());
     flag("--restart-every", a.restart_every.to_string().into());
+    flag("--save-every", a.save_every.to_string().into());
     flag("--resume", a.out.clone().into());
     flag("--out", a.out.clone().into());
     v
@@ -337,7 +347,7 @@ mod tests {
     fn the_continuation_keeps_every_flag_but_a_new_models_and_resumes_out() {
         let argv = "--data d --val v --preset tiny --steps 7 --minutes 1.5 --batch 3 \
                     --lr 0.0015 --schedule step --val-every 4 --crop 96 --set roi.nms=0.6 \
-                    --seed 9 --restart-every 0.25 --resume old --out new";
+                    --seed 9 --restart-every 0.25 --save-every 0.5 --resume old --out new";
         let a = parse(argv.split_whitespace().map(OsString::from));
         let cont = continuation(&a);
         assert_eq!(cont[0], "train");
