@@ -86,9 +86,10 @@ pub fn load_train_set(dir: &Path) -> Result<TrainSet> {
             ds.annotations_path().display()
         );
     }
-    // Decoding the masks and loading the images are most of a restart's
-    // few seconds (`train` goes on in a fresh process every 2 minutes), so
-    // both run on rayon's pool; `collect` keeps the serial order.
+    // Decoding the masks and loading the images are most of the few
+    // seconds a `train` process takes to start (and `--restart-every`
+    // starts one every few minutes), so both run on rayon's pool;
+    // `collect` keeps the serial order.
     let decoded: Vec<(u64, GtPart, RBox)> = ds
         .coco
         .annotations

@@ -1,9 +1,10 @@
 //! `partseg train`: trains the part-aware network on a decoupled dataset
 //! (see `partseg_net::train`), with a progress bar showing the losses and
 //! the ETA, validation AP on `--val`, and a model folder written at every
-//! validation and at the end (`--resume` continues it), with the best
-//! model by validation AP50 in its `best/` folder. Every
-//! `--restart-every` minutes it goes on in a fresh process.
+//! validation, every `--save-every` minutes and at the end (`--resume`
+//! continues it), with the best model by validation AP50 in its `best/`
+//! folder. With `--restart-every` it goes on in a fresh process every so
+//! many minutes.
 
 use anyhow::{anyhow, bail, Result};
 use indicatif::{ProgressBar, ProgressStyle};
