@@ -215,6 +215,11 @@ fn canonical(cx: f64, cy: f64, w: f64, h: f64, u: Pt) -> RBox {
     RBox::new(cx, cy, w, h, a)
 }
 
+/// How far below a threshold an IoU bound may fall and still pass
+/// [`PreparedBox::may_reach`]: far above the bounds' rounding, far below
+/// any difference of IoU that matters.
+const BOUND_SLACK: f64 = 1e-9;
+
 /// A box made ready for many IoUs: corners in positive (shoelace)
 /// orientation, area, axis-aligned bounds `[x0, y0, x1, y1]`, and its
 /// centre, unit side directions and half sides (for [`PreparedBox::side_cover`]).
@@ -284,8 +289,12 @@ impl PreparedBox {
     /// clipping), cheapest bound first: min / max of the areas (the IoU
     /// when one box holds the other; most anchors are of another size than
     /// a given part), then the axis-aligned bounds', then the side covers'
-    /// ([`PreparedBox::iou_upper`]). NaN areas never reach.
+    /// ([`PreparedBox::iou_upper`]). NaN areas never reach. The bounds are
+    /// held to `t` less [`BOUND_SLACK`]: for axis-aligned boxes they are
+    /// the IoU itself, and their rounding (of corners moved by
+    /// [`PreparedBox::moved`], say) must not drop a pair whose IoU is `t`.
     pub fn may_reach(&self, o: &PreparedBox, t: f64) -> bool {
+        let t = t - BOUND_SLACK;
         let (lo, hi) = (self.area.min(o.area), self.area.max(o.area));
         lo >= t * hi
             && iou_bound(&self.bounds, self.area, &o.bounds, o.area) >= t

@@ -341,6 +341,30 @@ mod tests {
             .all(|l| *l == Label::Negative));
     }
 
+    /// Axis-aligned boxes whose IoU is exactly `lo` (a pair met in a
+    /// wrench training crop, where a square anchor reaches 108/256 with
+    /// the part): the bounds, as tight as the IoU here, must not round
+    /// below it and drop the pair.
+    #[test]
+    fn an_iou_of_exactly_lo_is_not_lost_to_rounding() {
+        use crate::anchors::AnchorSpec;
+        let spec = AnchorSpec {
+            sizes: vec![16.0],
+            aspect_ratios: vec![1.0, 0.25],
+            angles: vec![90.0],
+        };
+        let lattice = AnchorLattice::new(&spec, &[(4.0, 48, 48)]);
+        let gt = [RBox::new(187.5, 80.0, 12.0, 9.0, 90.0)];
+        let k = 48 * 48 + 17 * 48 + 46;
+        assert_eq!(lattice.boxes()[k], RBox::new(186.0, 70.0, 32.0, 8.0, 90.0));
+        assert_eq!(iou(&lattice.boxes()[k], &gt[0]), 0.3);
+        assert_eq!(match_anchors(&lattice, &gt, 0.6, 0.3)[k], Label::Ignore);
+        assert_eq!(
+            match_boxes(&lattice.boxes()[k..=k], &gt, 0.6, 0.3),
+            [Label::Ignore]
+        );
+    }
+
     #[test]
     fn sampling_respects_the_budget_and_fraction() {
         let mut labels = vec![Label::Negative; 100];
