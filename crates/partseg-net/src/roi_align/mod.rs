@@ -110,23 +110,16 @@ impl RoiAlignRotated {
         let cy = b[1] / stride - 0.5;
         let (bw, bh) = (b[2] / stride, b[3] / stride);
         let (sin, cos) = b[4].to_radians().sin_cos();
-        // Sample k of each bin along an axis of length `len`, bin-major:
-        // computed once per box, not once per sample point.
-        let at = |len: f64| -> Vec<f64> {
-            (0..p * s)
-                .map(|i| {
-                    let (bin, k) = (i / s, i % s);
-                    -len / 2.0
-                        + bin as f64 * len / p as f64
-                        + (k as f64 + 0.5) * len / (p * s) as f64
-                })
-                .collect()
+        // Sample k of bin `bin` along an axis of length `len`.
+        let at = |len: f64, bin: usize, k: usize| {
+            -len / 2.0 + bin as f64 * len / p as f64 + (k as f64 + 0.5) * len / (p * s) as f64
         };
-        let (ys, xs) = (at(bh), at(bw));
         for ph in 0..p {
             for pw in 0..p {
-                for &yy in &ys[ph * s..(ph + 1) * s] {
-                    for &xx in &xs[pw * s..(pw + 1) * s] {
+                for iy in 0..s {
+                    let yy = at(bh, ph, iy);
+                    for ix in 0..s {
+                        let xx = at(bw, pw, ix);
                         let y = yy * cos - xx * sin + cy;
                         let x = yy * sin + xx * cos + cx;
                         for (i, wt) in bilinear(x, y, w, h) {
