@@ -142,18 +142,7 @@ fn labels(
             }
         }
     }
-    let mut labels: Vec<Label> = best
-        .iter()
-        .map(|&(j, v)| {
-            if v >= hi {
-                Label::Positive(j)
-            } else if v < lo {
-                Label::Negative
-            } else {
-                Label::Ignore
-            }
-        })
-        .collect();
+    let mut labels: Vec<Label> = best.iter().map(|&(j, v)| threshold(j, v, hi, lo)).collect();
     let Some(overlaps) = overlaps else {
         return labels;
     };
@@ -179,6 +168,17 @@ fn labels(
         }
     }
     labels
+}
+
+/// The label of a box whose best IoU is `v`, with ground truth `j`.
+fn threshold(j: usize, v: f64, hi: f64, lo: f64) -> Label {
+    if v >= hi {
+        Label::Positive(j)
+    } else if v < lo {
+        Label::Negative
+    } else {
+        Label::Ignore
+    }
 }
 
 /// Picks at most `total` labelled boxes, at most `total · pos_fraction`
@@ -249,13 +249,7 @@ mod tests {
                         (0, 0.0),
                         |acc, (j, &v)| if v > acc.1 { (j, v) } else { acc },
                     );
-                if v >= hi {
-                    Label::Positive(j)
-                } else if v < lo {
-                    Label::Negative
-                } else {
-                    Label::Ignore
-                }
+                threshold(j, v, hi, lo)
             })
             .collect();
         for j in (0..gts.len()).filter(|_| low_quality) {
