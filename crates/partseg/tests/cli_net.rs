@@ -87,7 +87,7 @@ fn train_segment_resume_and_clear_errors() {
         ("--lr", "0"),
         ("--lr", "NaN"),
         ("--restart-every", "NaN"),
-        ("--save-every", "-1"),
+        ("--save-every", "inf"),
         ("--crop", "100"),
         ("--set", "roi.mask_pol=3"),
         ("--set", "roi.mask_pool"),
