@@ -38,7 +38,7 @@ pub struct Args {
     /// Stop after this many minutes of training, even before --steps (a
     /// resumed model counts its earlier minutes, and the learning rate
     /// goes on falling from where it stood).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub minutes: Option<f64>,
     /// Continue from this model folder (weights, optimizer state, step).
     #[arg(long)]
@@ -47,7 +47,7 @@ pub struct Args {
     #[arg(long, default_value_t = 2)]
     pub batch: usize,
     /// Adam learning rate after warm-up.
-    #[arg(long, default_value_t = 2e-3)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 2e-3)]
     pub lr: f64,
     /// How the learning rate falls after warm-up: linear (down to 0 at the
     /// end of the run, as every shipped model was trained) or step (×0.1 for
@@ -72,16 +72,16 @@ pub struct Args {
     /// training; 0: never. Why it exists: on some VMs a process that
     /// computed with subnormals ran ever slower as it aged (1.1× a fresh
     /// one's time per step after 2 minutes, 1.8× after 10; session 38).
-    /// Why 0 is the default: with subnormals flushed (session 40) a whole
-    /// 14039-step wrench run in one process kept its pace for 50 minutes
-    /// (143–177 s per 500 steps from its first to its last; session 62),
+    /// Why 0 is the default: with subnormals flushed (session 40) a wrench
+    /// run's last 10 000 steps in one process kept their pace for 50
+    /// minutes (140–196 s per 500 steps, no trend with age; session 62),
     /// and a restart costs ~2 s.
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 0.0)]
     pub restart_every: f64,
     /// Save (without validating) every this many minutes, so that a run
     /// that is stopped loses at most that; 0: only at validations and the
     /// end.
-    #[arg(long, default_value_t = 2.0)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 2.0)]
     pub save_every: f64,
     /// Output model folder.
     #[arg(long)]
@@ -157,6 +157,9 @@ fn train(args: &Args) -> Result<Outcome> {
             bail!("--minutes must be a positive number, not {m}");
         }
     }
+    // These flags take negative numbers (`allow_negative_numbers`), so
+    // that `--save-every -1` gets this message, not clap's "unexpected
+    // argument '-1'".
     for (flag, m) in [
         ("--restart-every", args.restart_every),
         ("--save-every", args.save_every),
