@@ -294,11 +294,18 @@ impl PreparedBox {
     /// the IoU itself, and their rounding (of corners moved by
     /// [`PreparedBox::moved`], say) must not drop a pair whose IoU is `t`.
     pub fn may_reach(&self, o: &PreparedBox, t: f64) -> bool {
-        let t = t - BOUND_SLACK;
+        self.areas_may_reach(o, t) && {
+            let t = t - BOUND_SLACK;
+            iou_bound(&self.bounds, self.area, &o.bounds, o.area) >= t && self.iou_upper(o) >= t
+        }
+    }
+
+    /// The first test of [`PreparedBox::may_reach`], on the areas alone
+    /// (the IoU is at most the smaller over the larger): it needs no
+    /// position, so it can rule out a whole kind of anchors at once.
+    pub fn areas_may_reach(&self, o: &PreparedBox, t: f64) -> bool {
         let (lo, hi) = (self.area.min(o.area), self.area.max(o.area));
-        lo >= t * hi
-            && iou_bound(&self.bounds, self.area, &o.bounds, o.area) >= t
-            && self.iou_upper(o) >= t
+        lo >= (t - BOUND_SLACK) * hi
     }
 
     /// Whether the IoU exceeds `thresh`, clipping only when its upper

@@ -83,11 +83,8 @@ pub fn match_anchors(lattice: &AnchorLattice, gts: &[RBox], hi: f64, lo: f64) ->
         .par_iter()
         .map(|g| {
             let pg = PreparedBox::new(g);
-            let area_reaches = |a: &PreparedBox| {
-                let (x, y) = (a.area(), pg.area());
-                x.min(y) >= lo * x.max(y)
-            };
             let mut out = Vec::new();
+            let area_reaches = |a: &PreparedBox| a.areas_may_reach(&pg, lo);
             lattice.near(&g.bounds(), area_reaches, |k, a| {
                 if a.may_reach(&pg, lo) {
                     let v = iou(&anchors[k], g);
