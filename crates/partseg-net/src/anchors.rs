@@ -100,10 +100,9 @@ impl AnchorLattice {
             let kinds = (0..spec.per_cell())
                 .map(|kind| {
                     let a = spec.anchor(l, stride, 1, kind, 1);
-                    let b = a.bounds();
                     let at_origin = RBox::new(0.0, 0.0, a.w, a.h, a.angle);
-                    let half = [(b[2] - b[0]) / 2.0, (b[3] - b[1]) / 2.0];
-                    (PreparedBox::new(&at_origin), half)
+                    let [_, _, ex, ey] = at_origin.bounds();
+                    (PreparedBox::new(&at_origin), [ex, ey])
                 })
                 .collect();
             lattice.levels.push(LatticeLevel {
