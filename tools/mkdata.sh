@@ -6,7 +6,8 @@
 #   val40   40 scenes, 40-80, seed 1023          (decoupled; tune --data)
 #   test    10 scenes (mix: 12), 40-80, seed 1011 (mix: 1013)
 #   fresh   20 scenes, 40-80, seed 1019
-# Usage: [TRAIN_PER_SCENE=A-B] P=path/to/partseg tools/mkdata.sh OBJ [ROOT]
+# TAU sets decouple's --tau-factor (its default, the paper's 0.2, when unset).
+# Usage: [TRAIN_PER_SCENE=A-B] [TAU=F] P=path/to/partseg tools/mkdata.sh OBJ [ROOT]
 set -euo pipefail
 P=${P:-target/release/partseg}
 obj=${1:?usage: tools/mkdata.sh OBJ [ROOT]}
@@ -23,4 +24,6 @@ fi
 "$P" synth "${sel[@]}" --scenes 40 --per-scene 40-80 --seed 1023 --out "$out/val40"
 "$P" synth "${sel[@]}" "${test_set[@]}" --per-scene 40-80 --out "$out/test"
 "$P" synth "${sel[@]}" --scenes 20 --per-scene 40-80 --seed 1019 --out "$out/fresh"
-for d in train val val40; do "$P" decouple --data "$out/$d"; done
+tau=()
+[ -z "${TAU:-}" ] || tau=(--tau-factor "$TAU")
+for d in train val val40; do "$P" decouple --data "$out/$d" "${tau[@]}"; done
