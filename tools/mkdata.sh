@@ -6,8 +6,9 @@
 #   val40   40 scenes, 40-80, seed 1023          (decoupled; tune --data)
 #   test    10 scenes (mix: 12), 40-80, seed 1011 (mix: 1013)
 #   fresh   20 scenes, 40-80, seed 1019
-# TAU sets decouple's --tau-factor (its default, the paper's 0.2, when unset).
-# Usage: [TRAIN_PER_SCENE=A-B] [TAU=F] P=path/to/partseg tools/mkdata.sh OBJ [ROOT]
+# TAU sets decouple's --tau-factor (its default, the paper's 0.2, when unset),
+# ELONG its --max-elongation (off when unset).
+# Usage: [TRAIN_PER_SCENE=A-B] [TAU=F] [ELONG=R] P=path/to/partseg tools/mkdata.sh OBJ [ROOT]
 set -euo pipefail
 P=${P:-target/release/partseg}
 obj=${1:?usage: tools/mkdata.sh OBJ [ROOT]}
@@ -26,4 +27,5 @@ fi
 "$P" synth "${sel[@]}" --scenes 20 --per-scene 40-80 --seed 1019 --out "$out/fresh"
 tau=()
 [ -z "${TAU:-}" ] || tau=(--tau-factor "$TAU")
+[ -z "${ELONG:-}" ] || tau+=(--max-elongation "$ELONG")
 for d in train val val40; do "$P" decouple --data "$out/$d" "${tau[@]}"; done

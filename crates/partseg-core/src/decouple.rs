@@ -58,6 +58,17 @@
 //!   small, a tiny mask), the part stays as it is, even if still concave.
 //! - At most `max_parts` parts per instance.
 //!
+//! # Elongated parts (optional, not in the paper)
+//! With `max_elongation` set, a part whose minimum-area box is longer than
+//! that many times its width is then halved, across its long axis through the
+//! box centre, until no part is (or `max_parts` is reached). A straight bar
+//! has no concavity, so τ never cuts it, yet its rotated box tolerates little
+//! angle error (a 1:8 box turned 10° keeps IoU 0.49 with itself): halves are
+//! an experiment for such bars (docs/experiments.md, session 63). Each side
+//! keeps `min_side` pixels. It runs after the merge pass, which would join the
+//! halves of a straight bar again; with the default (`None`) the
+//! decomposition is the paper's.
+//!
 //! # Part order
 //! Parts are listed by angle around the instance centroid, counter-clockwise
 //! on screen, starting from the instance's principal axis oriented towards
@@ -89,6 +100,9 @@ pub struct Params {
     /// max(mask_min_px, mask_min_frac · complete area).
     pub mask_min_px: u64,
     pub mask_min_frac: f64,
+    /// Halve parts longer than this many times their width (module docs);
+    /// `None`: never.
+    pub max_elongation: Option<f64>,
 }
 
 impl Default for Params {
@@ -102,6 +116,7 @@ impl Default for Params {
             max_parts: 12,
             mask_min_px: 20,
             mask_min_frac: 0.1,
+            max_elongation: None,
         }
     }
 }
@@ -170,6 +185,9 @@ pub fn split(mask: &Mask, p: &Params) -> Decomposition {
     }
     merge_needless_cuts(&mut parts, tau);
     cuts.retain(|c| separates(c, &parts));
+    if let Some(r) = p.max_elongation {
+        halve_elongated(&mut parts, &mut cuts, r, p.max_parts, min_side);
+    }
     for c in crumbs {
         attach_to_nearest(&mut parts, c);
     }
@@ -476,6 +494,68 @@ fn merge_needless_cuts(parts: &mut Vec<(Mask, Option<RBox>)>, tau: f64) {
         parts.swap_remove(j);
         parts[i] = (union, conc.min_area_box());
     }
+}
+
+/// Halves, in place, every part whose box is more than `r` times as long as
+/// it is wide, and the halves again, while there is room under `max_parts`
+/// and both halves keep `min_side` pixels.
+fn halve_elongated(
+    parts: &mut Vec<(Mask, Option<RBox>)>,
+    cuts: &mut Vec<Cut>,
+    r: f64,
+    max_parts: usize,
+    min_side: f64,
+) {
+    let mut k = 0;
+    while k < parts.len() {
+        let halves = parts[k]
+            .1
+            .filter(|b| parts.len() < max_parts && b.w.max(b.h) > r * b.w.min(b.h))
+            .and_then(|b| cut_across(&parts[k].0, &b))
+            .filter(|(a, b, _)| a.area().min(b.area()) as f64 >= min_side);
+        match halves {
+            Some((a, b, cut)) => {
+                let (ra, rb) = (min_area_box(&a), min_area_box(&b));
+                parts[k] = (a, ra);
+                parts.push((b, rb));
+                cuts.push(cut);
+            }
+            None => k += 1,
+        }
+    }
+}
+
+/// The cut of `m` along the chord through the centre of its box `b`,
+/// parallel to the box's short side: the two sides and the segment. The
+/// segment runs 2 px past the mask on either side, since a slanted border
+/// can pass a path round the chord's last inside pixel. `None` when the
+/// centre is not in the mask (a curved part) or the chord does not separate
+/// it.
+fn cut_across(m: &Mask, b: &RBox) -> Option<(Mask, Mask, Cut)> {
+    let (u, v) = b.axes();
+    let d = if b.w >= b.h { v } else { u };
+    let px = |t: f64| {
+        let x = (b.cx + t * d.0).floor() as i64;
+        let y = (b.cy + t * d.1).floor() as i64;
+        (x, y)
+    };
+    let inside = |t: f64| {
+        let (x, y) = px(t);
+        m.get(x, y)
+    };
+    if !inside(0.0) {
+        return None;
+    }
+    let end = |sign: f64| {
+        let mut t = 0.0;
+        while inside(sign * (t + 0.5)) {
+            t += 0.5;
+        }
+        px(sign * (t + 2.0))
+    };
+    let (a, z) = (end(-1.0), end(1.0));
+    let (one, two) = cut_along(m, a, z)?;
+    Some((one, two, (centre(a), centre(z))))
 }
 
 /// Whether the pixels along a cut and their 4-neighbours meet more than one

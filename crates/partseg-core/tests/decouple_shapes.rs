@@ -109,6 +109,45 @@ fn a_t_gives_two_parts() {
     }
 }
 
+/// With `max_elongation`, a straight bar (no concavity for τ to cut) is
+/// halved across its long axis until no part is longer than that many times
+/// its width: a 1:12 bar into four 1:3 quarters of equal area.
+#[test]
+fn max_elongation_halves_a_bar_into_equal_pieces() {
+    for deg in [0.0, 20.0, 45.0, 90.0, 118.0] {
+        let m = shape(&[(-60.0, -5.0, 60.0, 5.0)], deg, 80.0, 60.0);
+        let p = Params {
+            max_elongation: Some(4.0),
+            ..Params::default()
+        };
+        let d = split(&m, &p);
+        assert_valid(&m, &d);
+        assert_eq!(d.parts.len(), 4, "bar at {deg}°: {:?}", d.rboxes);
+        for (part, rbox) in d.parts.iter().zip(&d.rboxes) {
+            let b = rbox.unwrap();
+            assert!(b.w.max(b.h) <= 4.0 * b.w.min(b.h), "{b:?} at {deg}°");
+            let share = part.area() as f64 / m.area() as f64;
+            assert!((share - 0.25).abs() < 0.03, "share {share} at {deg}°");
+        }
+        assert_eq!(count(&m), 1, "without it the bar stays whole");
+    }
+    // Below the limit a part stays whole, and `max_parts` caps the halving.
+    let whole = Params {
+        max_elongation: Some(4.5),
+        ..Params::default()
+    };
+    assert_eq!(split(&rectangle(17.0), &whole).parts.len(), 1);
+    let capped = Params {
+        max_elongation: Some(1.0),
+        max_parts: 3,
+        ..Params::default()
+    };
+    let m = rectangle(30.0);
+    let d = split(&m, &capped);
+    assert_valid(&m, &d);
+    assert_eq!(d.parts.len(), 3);
+}
+
 /// A U is cut across each arm above the base: two arms and the base.
 #[test]
 fn a_u_gives_three_parts() {

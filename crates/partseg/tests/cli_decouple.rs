@@ -160,6 +160,8 @@ fn bad_input_is_one_line_and_leaves_the_dataset_alone() {
 
     let err = one_line_error(&partseg(&["decouple", "--data", p, "--tau-factor=-1"]));
     assert!(err.contains("--tau-factor"), "{err}");
+    let err = one_line_error(&partseg(&["decouple", "--data", p, "--max-elongation=0.5"]));
+    assert!(err.contains("--max-elongation"), "{err}");
     let res = dir.path().join("res.json");
     let r = res.to_str().unwrap();
     let err = one_line_error(&partseg(&["aggregate", "--data", p, "--out", r]));

@@ -20,6 +20,11 @@ pub struct Args {
     /// τ = tau_factor · d_short, the concavity a part may keep.
     #[arg(long, default_value_t = 0.2)]
     pub tau_factor: f64,
+    /// Also halve every part longer than this many times its width (its
+    /// minimum-area box), until none is: bars that τ never cuts. Off by
+    /// default, as in the paper.
+    #[arg(long)]
+    pub max_elongation: Option<f64>,
     /// Also write one overlay PNG per image here: parts, cuts, centres and v arrows.
     #[arg(long)]
     pub overlay: Option<PathBuf>,
@@ -32,8 +37,15 @@ pub fn run(args: Args) -> Result<()> {
             args.tau_factor
         );
     }
+    if let Some(r) = args
+        .max_elongation
+        .filter(|r| !(r.is_finite() && *r >= 1.0))
+    {
+        bail!("--max-elongation must be a number of at least 1, not {r}");
+    }
     let params = Params {
         tau_factor: args.tau_factor,
+        max_elongation: args.max_elongation,
         ..Params::default()
     };
     let mut ds = DatasetDir::load(&args.data)?;
