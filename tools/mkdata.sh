@@ -25,7 +25,7 @@ fi
 "$P" synth "${sel[@]}" --scenes 40 --per-scene 40-80 --seed 1023 --out "$out/val40"
 "$P" synth "${sel[@]}" "${test_set[@]}" --per-scene 40-80 --out "$out/test"
 "$P" synth "${sel[@]}" --scenes 20 --per-scene 40-80 --seed 1019 --out "$out/fresh"
-tau=()
-[ -z "${TAU:-}" ] || tau=(--tau-factor "$TAU")
-[ -z "${ELONG:-}" ] || tau+=(--max-elongation "$ELONG")
-for d in train val val40; do "$P" decouple --data "$out/$d" "${tau[@]}"; done
+dec=()
+[ -z "${TAU:-}" ] || dec=(--tau-factor "$TAU")
+[ -z "${ELONG:-}" ] || dec+=(--max-elongation "$ELONG")
+for d in train val val40; do "$P" decouple --data "$out/$d" "${dec[@]}"; done
