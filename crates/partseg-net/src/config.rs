@@ -435,7 +435,12 @@ pub struct RoiConfig {
     /// every one-object test set (tri-sleeve 0.591 → 0.597, wrench 0.090
     /// → 0.111, t-screw 0.194 → 0.221). Rechecked on the model pooled by
     /// `pool_canonical` 56 (6333 steps): 0.311 at 20, 0.329 at 30, 0.325
-    /// at 40.
+    /// at 40. The wrench with halved bars (`decouple --max-elongation 5`,
+    /// session 64), whose parts are shorter, was best below the 15 that
+    /// `tune` then tried first: AP50 / AP75 0.664 / 0.343 at 15 and 0.676 /
+    /// 0.351 at 12 on its 40 tuning scenes, 0.705 / 0.391 and 0.716 / 0.394
+    /// on its test scenes (0.658 / 0.346 at 10); `tune` tries 10 and 12
+    /// since.
     pub aggregate_eps: f64,
     /// IoU above which a part detection suppresses a lower-scored one of
     /// any class: one place holds one part, and per-class NMS kept

@@ -57,7 +57,7 @@ impl Default for Grid {
             refine: vec![0, 1, 2],
             nms: vec![0.3, 0.4, 0.5, 0.6, 0.7, 0.8],
             margin: vec![0.0, 0.03, 0.06],
-            eps: vec![15.0, 20.0, 25.0, 30.0, 40.0],
+            eps: vec![10.0, 12.0, 15.0, 20.0, 25.0, 30.0, 40.0],
             thresh: vec![0.05, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7],
             power: vec![0.0, 1.0, 2.0, 4.0],
             exclusive: vec![false, true],
