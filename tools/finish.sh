@@ -4,16 +4,23 @@
 # exists), then scores RUN/small and the shipped model on val40, test and
 # fresh: `eval`'s average line (AP50, AP75, AP, mIoU), one a set and model.
 # The shipping rule of docs/experiments.md reads the val40 lines (AP50 + AP75).
-# Usage: P=path/to/partseg tools/finish.sh RUN OBJ SHIPPED [ROOT]
+# FROM=last tunes the run's last save (copied to RUN/last) instead of RUN/best,
+# whose choice by validation AP50 at training's ε can miss (session 64).
+# Usage: [FROM=last] P=path/to/partseg tools/finish.sh RUN OBJ SHIPPED [ROOT]
 set -euo pipefail
 P=${P:-target/release/partseg}
 run=${1:?usage: tools/finish.sh RUN OBJ SHIPPED [ROOT]} obj=${2:?OBJ missing} shipped=${3:?SHIPPED missing}
 data=${4:-/tmp}/$obj
 objects=()
 [ "$obj" = mix ] || objects=(--objects "$obj")
+from=$run/best
+if [ "${FROM:-best}" = last ]; then
+    from=$run/last
+    [ -d "$from" ] || { mkdir "$from" && cp "$run/model.json" "$run/weights.safetensors" "$from/"; }
+fi
 if [ ! -d "$run/small" ]; then # a rerun only scores again
-    "$P" tune --model "$run/best" --data "$data/val40" "${objects[@]}"
-    "$P" compact --model "$run/best" --out "$run/small"
+    "$P" tune --model "$from" --data "$data/val40" "${objects[@]}"
+    "$P" compact --model "$from" --out "$run/small"
 fi
 score() { # MODEL SET NAME: segments SET with MODEL and prints eval's average
     local seg=$run/eval/$3-$2
