@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
 # After a 60-minute run: tunes RUN/best on ROOT/OBJ/val40 (tools/mkdata.sh)
-# and copies it with 16-bit weights to RUN/small (both skipped when RUN/small
+# twice (the second from the first's settings: each of tune's stages is chosen
+# at the earlier ones', and the halved-grip handle of session 65 gained
+# 0.017 / 0.072 AP50 / AP75 from the second) and copies it with 16-bit weights to RUN/small (both skipped when RUN/small
 # exists), then scores RUN/small and the shipped model on val40, test and
 # fresh: `eval`'s average line (AP50, AP75, AP, mIoU), one a set and model.
 # The shipping rule of docs/experiments.md reads the val40 lines (AP50 + AP75).
@@ -19,7 +21,7 @@ if [ "${FROM:-best}" = last ]; then
     [ -d "$from" ] || { mkdir "$from" && cp "$run/model.json" "$run/weights.safetensors" "$from/"; }
 fi
 if [ ! -d "$run/small" ]; then # a rerun only scores again
-    "$P" tune --model "$from" --data "$data/val40" "${objects[@]}"
+    for _ in 1 2; do "$P" tune --model "$from" --data "$data/val40" "${objects[@]}"; done
     "$P" compact --model "$from" --out "$run/small"
 fi
 score() { # MODEL SET NAME: segments SET with MODEL and prints eval's average

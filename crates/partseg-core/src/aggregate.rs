@@ -18,9 +18,20 @@
 //! 0.717) and welds fewer fragments (L-connector 0.581 → 0.623), about
 //! even on the mean. Linked parts form
 //! instances, by union–find over the links taken most certain first (lowest
-//! forward + back error), where a link that would give an object more parts
-//! than it can have is refused: with noisy offsets, one wrong link would
-//! otherwise weld two objects together. The cap counts members, duplicates
+//! forward + back error, plus `score_weight · ε · (1 − s)` with s the lower
+//! score of the link's two parts), where a link that would give an object
+//! more parts than it can have is refused: with noisy offsets, one wrong
+//! link would otherwise weld two objects together. The score term lets the
+//! links of sure parts go first, before a duplicate or a weak fragment
+//! fills an object's places. Session 65, AP50 / AP75 on 40 tuning scenes
+//! at each model's tuned settings: the wrench 0.709 / 0.403 at 0, 0.721 /
+//! 0.420 at 1, 0.722 / 0.411 at 2 (test 0.758 / 0.453 → 0.759 / 0.473 /
+//! 0.773 / 0.476); the T-screw 0.933 / 0.853 → 0.934 / 0.854 at 1;
+//! `models/default` 0.780 / 0.531 → 0.782 / 0.535 at 1. A handle of four
+//! parts at settings with no box-head refinement went from 0.902 / 0.667
+//! to 0.917 / 0.736 at 4, but with two refinement passes (which merge
+//! duplicate boxes) 0 was best again, so `partseg tune` chooses it per
+//! model. The cap counts members, duplicates
 //! and pieces of one part too. Counting once the members whose φ's lie
 //! within ε/2 (an occluder cuts a part into pieces whose u's point at one
 //! centre) was tried in session 41 with the shipped models: tri-sleeve
@@ -128,6 +139,10 @@ pub struct Params {
     /// The paper's rule: a part linked to nothing is dropped unless its
     /// object can have one part (module docs).
     pub drop_unpaired: bool,
+    /// How much a link's weaker part's score moves it down the order in
+    /// which links are taken, in units of ε (module docs); 0 orders by
+    /// the offsets' errors alone.
+    pub score_weight: f64,
 }
 
 impl Default for Params {
@@ -137,6 +152,7 @@ impl Default for Params {
             close_radius: 1,
             class_parts: BTreeMap::new(),
             drop_unpaired: false,
+            score_weight: 0.0,
         }
     }
 }
@@ -201,12 +217,15 @@ fn capped_groups(parts: &[PartPred], p: &Params, caps: &[usize]) -> Vec<Vec<usiz
                 .min_by(|a, b| a.0.total_cmp(&b.0));
             if let Some((back, j)) = best.filter(|b| b.0 <= p.eps) {
                 let (dx, dy) = (phi[j].0 - target.0, phi[j].1 - target.1);
-                links.push(((dx * dx + dy * dy).sqrt() + back, i, j));
+                let weak = parts[i].score.min(parts[j].score);
+                let order = p.score_weight * p.eps * (1.0 - weak);
+                links.push(((dx * dx + dy * dy).sqrt() + back + order, i, j));
             }
         }
     }
-    // Most certain links first; a link that would make an object of more
-    // parts than it can have joins two objects: refuse it.
+    // Most certain links first (with the score term, the surest parts'
+    // first); a link that would make an object of more parts than it can
+    // have joins two objects: refuse it.
     links.sort_unstable_by(|a, b| a.0.total_cmp(&b.0));
     let mut groups = UnionFind::new(parts.len());
     groups.cap = caps.to_vec();

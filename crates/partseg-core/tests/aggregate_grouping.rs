@@ -259,3 +259,33 @@ fn class_part_counts_let_chains_form_and_keep_single_part_classes() {
         [(vec![0, 1], 0.9), (vec![2], 0.45), (vec![3], 0.45)]
     );
 }
+
+#[test]
+fn a_score_weight_lets_sure_parts_link_before_a_weak_one_fills_the_cap() {
+    // Two-part objects. A and B are sure and link with errors of 1 px each
+    // way; a weak fragment C links to B exactly. Ordered by error alone, C
+    // takes B's second place and A is left alone; with the score term, A–B
+    // goes first and C is left alone.
+    let mut parts = vec![
+        square(10, 1, vec![(21.0, 0.0)]),
+        square(30, 1, vec![(-21.0, 0.0), (20.0, 0.0)]),
+        square(50, 1, vec![(-20.0, 0.0)]),
+    ];
+    parts[2].score = 0.3;
+    let by_error = Params {
+        class_parts: [(1, 2)].into(),
+        ..Params::default()
+    };
+    assert_eq!(
+        bidirectional_groups(&parts, &by_error),
+        [vec![0], vec![1, 2]]
+    );
+    let by_score = Params {
+        score_weight: 4.0,
+        ..by_error
+    };
+    assert_eq!(
+        bidirectional_groups(&parts, &by_score),
+        [vec![0, 1], vec![2]]
+    );
+}

@@ -75,11 +75,13 @@ impl ModelInfo {
         }
     }
 
-    /// The aggregation parameters that suit this model: its ε and its
-    /// class part counts (by COCO category id).
+    /// The aggregation parameters that suit this model: its ε, its link
+    /// order's score weight and its class part counts (by COCO category
+    /// id).
     pub fn aggregate_params(&self) -> Params {
         Params {
             eps: self.config.roi.aggregate_eps,
+            score_weight: self.config.roi.aggregate_score_weight,
             class_parts: self
                 .classes
                 .iter()

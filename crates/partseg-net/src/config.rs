@@ -442,6 +442,12 @@ pub struct RoiConfig {
     /// on its test scenes (0.658 / 0.346 at 10); `tune` tries 10 and 12
     /// since.
     pub aggregate_eps: f64,
+    /// How far a weak part's links move down aggregation's order, in ε
+    /// (`partseg_core::aggregate::Params::score_weight`): an inference
+    /// setting that `partseg tune` chooses (0, 1, 2, 4 or 8). 0, the
+    /// presets' and older models', orders links by their offsets' errors.
+    #[serde(default)]
+    pub aggregate_score_weight: f64,
     /// IoU above which a part detection suppresses a lower-scored one of
     /// any class: one place holds one part, and per-class NMS kept
     /// duplicates of another class. Measured on the previous model (mean
@@ -621,6 +627,7 @@ impl NetConfig {
                 mask_score_power: default_mask_score_power(),
                 score_thresh: 0.2,
                 aggregate_eps: 30.0,
+                aggregate_score_weight: 0.0,
                 nms: 0.4,
                 refine_passes: 1,
                 exclusive: true,
@@ -789,6 +796,7 @@ impl NetConfig {
             ("roi.box_margin", r.box_margin),
             ("roi.sibling_weight", r.sibling_weight),
             ("roi.aggregate_eps", r.aggregate_eps),
+            ("roi.aggregate_score_weight", r.aggregate_score_weight),
             ("roi.corr_context", r.corr_context),
             ("roi.corr_min_context", r.corr_min_context),
             ("roi.pool_canonical", r.pool_canonical),

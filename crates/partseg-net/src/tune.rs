@@ -7,8 +7,10 @@
 //! ([`crate::config::RoiConfig::aggregate_eps`]), each class's sibling-map
 //! threshold ([`crate::config::RoiConfig::class_sibling_thresh`]) and the
 //! mask-quality power of the scores
-//! ([`crate::config::RoiConfig::mask_score_power`]) and one owner per pixel
-//! ([`crate::config::RoiConfig::exclusive`]), one after the other.
+//! ([`crate::config::RoiConfig::mask_score_power`]), the score weight of
+//! aggregation's link order
+//! ([`crate::config::RoiConfig::aggregate_score_weight`]) and one owner per
+//! pixel ([`crate::config::RoiConfig::exclusive`]), one after the other.
 //!
 //! The flip, the passes, the NMS and the margin change what the heads
 //! give, so each value runs the network once per image, scored at the
@@ -17,7 +19,8 @@
 //! after the network: every setting of the
 //! ε × threshold grid only reads the kept sibling maps again
 //! ([`crate::siblings::SiblingMap`]), regroups and scores, each power
-//! only rescores the kept detections, and the pixel owners only redraw
+//! only rescores the kept detections, each link order's weight regroups,
+//! and the pixel owners only redraw
 //! the instances' masks. A threshold mostly changes the
 //! objects of its own class, so each class takes the threshold of its
 //! best AP50 + AP75 (`merit`) with all classes at that threshold, for
@@ -47,6 +50,7 @@ pub struct Grid {
     pub eps: Vec<f64>,
     pub thresh: Vec<f64>,
     pub power: Vec<f64>,
+    pub score_weight: Vec<f64>,
     pub exclusive: Vec<bool>,
 }
 
@@ -60,6 +64,7 @@ impl Default for Grid {
             eps: vec![10.0, 12.0, 15.0, 20.0, 25.0, 30.0, 40.0],
             thresh: vec![0.05, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7],
             power: vec![0.0, 1.0, 2.0, 4.0],
+            score_weight: vec![0.0, 1.0, 2.0, 4.0, 8.0],
             exclusive: vec![false, true],
         }
     }
@@ -67,7 +72,8 @@ impl Default for Grid {
 
 /// Inference settings: the test-time flip, the box head's extra passes,
 /// the NMS IoU, the mask frame's margin, ε, the sibling threshold of each
-/// network class, the mask-quality power and one owner per pixel.
+/// network class, the mask-quality power, the link order's score weight
+/// and one owner per pixel.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Settings {
     pub flip: bool,
@@ -77,6 +83,7 @@ pub struct Settings {
     pub eps: f64,
     pub thresh: Vec<f64>,
     pub power: f64,
+    pub score_weight: f64,
     pub exclusive: bool,
 }
 
@@ -94,6 +101,7 @@ impl Settings {
                 .map(|c| roi.sibling_thresh_of(c))
                 .collect(),
             power: roi.mask_score_power,
+            score_weight: roi.aggregate_score_weight,
             exclusive: roi.exclusive,
         }
     }
@@ -108,6 +116,7 @@ impl Settings {
         roi.aggregate_eps = self.eps;
         roi.class_sibling_thresh = self.thresh.clone();
         roi.mask_score_power = self.power;
+        roi.aggregate_score_weight = self.score_weight;
         roi.exclusive = self.exclusive;
     }
 }
@@ -138,6 +147,8 @@ pub struct Tuned {
     pub grid: Vec<Point>,
     /// Each power at the chosen NMS, ε and thresholds: (power, scores).
     pub power: Vec<Tried>,
+    /// Each link order's score weight at the chosen power: (weight, scores).
+    pub score_weight: Vec<Tried>,
     /// Pixel owners off and on at the chosen power.
     pub exclusive: Vec<(bool, Summary)>,
 }
@@ -184,9 +195,11 @@ pub fn tune(
     let nms_values = with_own(&grid.nms, before.nms);
     let margins = with_own(&grid.margin, before.margin);
     let powers = with_own(&grid.power, before.power);
+    let weights = with_own(&grid.score_weight, before.score_weight);
     let owners = with_own(&grid.exclusive, before.exclusive);
     let runs = flips.len() + refine_values.len() + nms_values.len() + margins.len();
-    let scorings = runs + grid.eps.len() * grid.thresh.len() + 1 + powers.len() + owners.len();
+    let scorings =
+        runs + grid.eps.len() * grid.thresh.len() + 1 + powers.len() + weights.len() + owners.len();
     let total = runs * val.images.len() + scorings;
     let mut done = 0;
     let mut tick = || {
@@ -217,8 +230,11 @@ pub fn tune(
         ..grouped
     };
     let (power, (at_power, _)) = by_scoring(model, val, &mut segs, &tries, &own, &mut tick)?;
-    let tries = each(&owners, &at_power, |s, v| s.exclusive = v);
-    let (exclusive, after) = by_scoring(model, val, &mut segs, &tries, &at_power, &mut tick)?;
+    let tries = each(&weights, &at_power, |s, v| s.score_weight = v);
+    let (score_weight, (at_weight, _)) =
+        by_scoring(model, val, &mut segs, &tries, &at_power, &mut tick)?;
+    let tries = each(&owners, &at_weight, |s, v| s.exclusive = v);
+    let (exclusive, after) = by_scoring(model, val, &mut segs, &tries, &at_weight, &mut tick)?;
     let own = by_flip.iter().find(|s| s.0 == before);
     let own = own.expect("the model's flip is tried").1.clone();
     Ok(Tuned {
@@ -230,6 +246,10 @@ pub fn tune(
         margin: by_margin.into_iter().map(|(s, m)| (s.margin, m)).collect(),
         grid: points,
         power: power.into_iter().map(|(s, m)| (s.power, m)).collect(),
+        score_weight: score_weight
+            .into_iter()
+            .map(|(s, m)| (s.score_weight, m))
+            .collect(),
         exclusive: exclusive
             .into_iter()
             .map(|(s, m)| (s.exclusive, m))
@@ -394,6 +414,7 @@ fn score(model: &Model, val: &ValSet, segs: &mut [Segmented], s: &Settings) -> R
     let max_vs = model.info.config.max_vs();
     let params = partseg_core::aggregate::Params {
         eps: s.eps,
+        score_weight: s.score_weight,
         ..model.info.aggregate_params()
     };
     let all: Vec<ResultEntry> = segs
@@ -461,6 +482,7 @@ mod tests {
             eps: 25.0,
             thresh: vec![0.2, 0.2, 0.25],
             power: 1.0,
+            score_weight: 2.0,
             exclusive: false,
         };
         let got = choose(&["screw", "wrench", "nut"], &before, &grid, &points);
@@ -474,6 +496,7 @@ mod tests {
                 eps: 20.0,
                 thresh: vec![0.1, 0.3, 0.25],
                 power: 1.0,
+                score_weight: 2.0,
                 exclusive: false,
             }
         );

@@ -484,6 +484,7 @@ fn tune_writes_settings_that_segment_reproduces() {
             && dry.contains("passes, by RoI NMS IoU:")
             && dry.contains("by mask-frame margin: 0: ")
             && dry.contains("ε   20")
+            && dry.contains("by the link order's score weight: 0: ")
             && dry.contains("by one owner per pixel: false: ")
             && dry.contains("chosen:"),
         "{dry}"
@@ -507,7 +508,7 @@ fn tune_writes_settings_that_segment_reproduces() {
         assert!(sum("chosen:") >= sum("model's:"), "{out}");
         assert_eq!(roi["class_sibling_thresh"].as_array().unwrap().len(), 6);
         // "chosen: ... (flip true, passes 2, NMS 0.4, margin 0, ε 20, ..., power 4,
-        // one owner per pixel true)":
+        // score weight 2, one owner per pixel true)":
         // what model.json has.
         let line = out.lines().find(|l| l.starts_with("chosen:")).unwrap();
         let text = |key: &str| {
@@ -520,6 +521,8 @@ fn tune_writes_settings_that_segment_reproduces() {
         assert_eq!(roi["nms"].as_f64(), Some(value(" NMS ")), "{out}");
         assert_eq!(roi["mask_margin"].as_f64(), Some(value(" margin ")));
         assert_eq!(roi["mask_score_power"].as_f64(), Some(value("power ")));
+        let weight = Some(value("score weight "));
+        assert_eq!(roi["aggregate_score_weight"].as_f64(), weight);
         let owners = text("one owner per pixel ").parse().ok();
         assert_eq!(roi["exclusive"].as_bool(), owners);
     } else {

@@ -1,6 +1,7 @@
 //! `partseg tune`: chooses a model's inference settings — the test-time flip, the box
 //! head's extra passes, the RoI NMS IoU, the mask frame's margin, ε, each class's sibling-map threshold,
-//! the mask-quality power of the scores and one owner per pixel — on a validation set, and writes them into its
+//! the mask-quality power of the scores, the link order's score weight and one owner per pixel — on a validation
+//! set, and writes them into its
 //! `model.json` when they score better there (see `partseg_net::tune`).
 
 use anyhow::{bail, Context, Result};
@@ -89,8 +90,13 @@ pub fn run(args: Args) -> Result<()> {
     }
     println!("by mask-quality power: {}", row(&tuned.power));
     println!(
-        "at power {}, by one owner per pixel: {}",
+        "at power {}, by the link order's score weight: {}",
         tuned.after.0.power,
+        row(&tuned.score_weight)
+    );
+    println!(
+        "at weight {}, by one owner per pixel: {}",
+        tuned.after.0.score_weight,
         row(&tuned.exclusive)
     );
     let names: Vec<&str> = model.info.classes.iter().map(|c| c.name.as_str()).collect();
@@ -135,7 +141,7 @@ fn line(s: &Settings, m: &Summary, names: &[&str]) -> String {
         .map(|(n, t)| format!("{n} {t}"))
         .collect();
     format!(
-        "AP50 {:.3} AP75 {:.3} mIoU {:.3}  (flip {}, passes {}, NMS {}, margin {}, ε {}, sibling thresholds {}, power {}, one owner per pixel {})",
+        "AP50 {:.3} AP75 {:.3} mIoU {:.3}  (flip {}, passes {}, NMS {}, margin {}, ε {}, sibling thresholds {}, power {}, score weight {}, one owner per pixel {})",
         m.average.ap50,
         m.average.ap75,
         m.average.miou,
@@ -146,6 +152,7 @@ fn line(s: &Settings, m: &Summary, names: &[&str]) -> String {
         s.eps,
         t.join(", "),
         s.power,
+        s.score_weight,
         s.exclusive
     )
 }
