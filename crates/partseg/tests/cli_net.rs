@@ -416,8 +416,8 @@ fn train_segment_resume_and_clear_errors() {
 /// The README's main job with the models the repository ships (the six
 /// objects' `default` and the one-object ones): each must load (its format
 /// is this build's) and segment a fresh scene of its objects well above
-/// chance. At commit time the seed-42 scenes scored AP50 0.60 (wrench) to
-/// 0.97 (tri-sleeve), 0.74 for `default`; the floor catches a broken model
+/// chance. In session 65 the seed-42 scenes scored AP50 0.74 (wrench) to
+/// 1.00 (L-connector), 0.87 for `default`; the floor catches a broken model
 /// file or an inference change that ruins one.
 #[test]
 fn the_shipped_models_run_the_demo_and_find_the_objects() {
