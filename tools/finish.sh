@@ -2,9 +2,10 @@
 # After a 60-minute run: tunes RUN/best on ROOT/OBJ/val40 (tools/mkdata.sh)
 # twice (the second from the first's settings: each of tune's stages is chosen
 # at the earlier ones', and the halved-grip handle of session 65 gained
-# 0.017 / 0.072 AP50 / AP75 from the second) and copies it with 16-bit weights to RUN/small (both skipped when RUN/small
-# exists), then scores RUN/small and the shipped model on val40, test and
-# fresh: `eval`'s average line (AP50, AP75, AP, mIoU), one a set and model.
+# 0.017 / 0.072 AP50 / AP75 from the second) and copies it with 16-bit
+# weights to RUN/small (both skipped when RUN/small exists), then scores
+# RUN/small and the shipped model on val40, test and fresh: `eval`'s average
+# line (AP50, AP75, AP, mIoU), one a set and model.
 # The shipping rule of docs/experiments.md reads the val40 lines (AP50 + AP75).
 # FROM=last tunes the run's last save (copied to RUN/last) instead of RUN/best,
 # whose choice by validation AP50 at training's ε can miss (session 64).

@@ -149,7 +149,7 @@ pub struct Tuned {
     pub power: Vec<Tried>,
     /// Each link order's score weight at the chosen power: (weight, scores).
     pub score_weight: Vec<Tried>,
-    /// Pixel owners off and on at the chosen power.
+    /// Pixel owners off and on at the chosen power and weight.
     pub exclusive: Vec<(bool, Summary)>,
 }
 
