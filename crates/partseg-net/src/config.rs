@@ -400,6 +400,10 @@ pub struct RoiConfig {
     /// at 0.3–0.55), and on the six-object validation set at 6661 steps
     /// 0.4 gave mask AP50 / AP75 / mIoU 0.221 / 0.122 / 0.239 against
     /// 0.215 / 0.118 / 0.221 at 0.5 and 0.218 / 0.116 / 0.251 at 0.3.
+    /// `partseg tune` chooses it (0.3–0.5) since session 66: the shipped
+    /// valve's 40 tuning scenes gave AP50 / AP75 0.797 / 0.514 at 0.4,
+    /// 0.816 / 0.513 at 0.35 and 0.816 / 0.501 at 0.3; the wrench and the
+    /// T-screw moved by under 0.003.
     pub mask_thresh: f64,
     /// A detection's score is its class probability times its mask
     /// quality to this power (0: the class probability alone). The mask

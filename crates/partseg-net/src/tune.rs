@@ -3,7 +3,8 @@
 //! the box head's extra passes
 //! ([`crate::config::RoiConfig::refine_passes`]), the RoI NMS IoU
 //! ([`crate::config::RoiConfig::nms`]), the mask frame's margin
-//! ([`crate::config::RoiConfig::mask_margin`]), ε
+//! ([`crate::config::RoiConfig::mask_margin`]), the pasted masks'
+//! threshold ([`crate::config::RoiConfig::mask_thresh`]), ε
 //! ([`crate::config::RoiConfig::aggregate_eps`]), each class's sibling-map
 //! threshold ([`crate::config::RoiConfig::class_sibling_thresh`]) and the
 //! mask-quality power of the scores
@@ -12,10 +13,12 @@
 //! ([`crate::config::RoiConfig::aggregate_score_weight`]) and one owner per
 //! pixel ([`crate::config::RoiConfig::exclusive`]), one after the other.
 //!
-//! The flip, the passes, the NMS and the margin change what the heads
-//! give, so each value runs the network once per image, scored at the
-//! model's other settings (the passes at the chosen flip, the NMS at the
-//! chosen passes, the margin at the chosen NMS); the rest act
+//! The flip, the passes, the NMS, the margin and the mask threshold change
+//! what the heads give (the threshold: the pasted masks, their centres and
+//! their quality), so each value runs the network once per image, scored
+//! at the model's other settings (the passes at the chosen flip, the NMS at
+//! the chosen passes, the margin at the chosen NMS, the threshold at the
+//! chosen margin); the rest act
 //! after the network: every setting of the
 //! ε × threshold grid only reads the kept sibling maps again
 //! ([`crate::siblings::SiblingMap`]), regroups and scores, each power
@@ -47,6 +50,7 @@ pub struct Grid {
     pub refine: Vec<usize>,
     pub nms: Vec<f64>,
     pub margin: Vec<f64>,
+    pub mask_thresh: Vec<f64>,
     pub eps: Vec<f64>,
     pub thresh: Vec<f64>,
     pub power: Vec<f64>,
@@ -61,6 +65,7 @@ impl Default for Grid {
             refine: vec![0, 1, 2],
             nms: vec![0.3, 0.4, 0.5, 0.6, 0.7, 0.8],
             margin: vec![0.0, 0.03, 0.06],
+            mask_thresh: vec![0.3, 0.35, 0.4, 0.45, 0.5],
             eps: vec![10.0, 12.0, 15.0, 20.0, 25.0, 30.0, 40.0],
             thresh: vec![0.05, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7],
             power: vec![0.0, 1.0, 2.0, 4.0],
@@ -71,7 +76,8 @@ impl Default for Grid {
 }
 
 /// Inference settings: the test-time flip, the box head's extra passes,
-/// the NMS IoU, the mask frame's margin, ε, the sibling threshold of each
+/// the NMS IoU, the mask frame's margin, the mask threshold, ε, the
+/// sibling threshold of each
 /// network class, the mask-quality power, the link order's score weight
 /// and one owner per pixel.
 #[derive(Clone, Debug, PartialEq)]
@@ -80,6 +86,7 @@ pub struct Settings {
     pub refine: usize,
     pub nms: f64,
     pub margin: f64,
+    pub mask_thresh: f64,
     pub eps: f64,
     pub thresh: Vec<f64>,
     pub power: f64,
@@ -96,6 +103,7 @@ impl Settings {
             refine: roi.refine_passes,
             nms: roi.nms,
             margin: roi.mask_margin,
+            mask_thresh: roi.mask_thresh,
             eps: roi.aggregate_eps,
             thresh: (0..model.info.classes.len())
                 .map(|c| roi.sibling_thresh_of(c))
@@ -113,6 +121,7 @@ impl Settings {
         roi.refine_passes = self.refine;
         roi.nms = self.nms;
         roi.mask_margin = self.margin;
+        roi.mask_thresh = self.mask_thresh;
         roi.aggregate_eps = self.eps;
         roi.class_sibling_thresh = self.thresh.clone();
         roi.mask_score_power = self.power;
@@ -142,7 +151,10 @@ pub struct Tuned {
     pub nms: Vec<Tried>,
     /// Each margin at the chosen passes and NMS: (margin, scores).
     pub margin: Vec<Tried>,
-    /// Every grid point at the chosen margin, all classes at one threshold:
+    /// Each mask threshold at the chosen margin: (threshold, scores).
+    pub mask_thresh: Vec<Tried>,
+    /// Every grid point at the chosen mask threshold, all classes at one
+    /// sibling threshold:
     /// (ε, threshold, scores).
     pub grid: Vec<Point>,
     /// Each power at the chosen NMS, ε and thresholds: (power, scores).
@@ -178,8 +190,9 @@ fn better(a: &Summary, b: &Summary) -> bool {
 /// Runs `model` on `val`'s images (restricted to the classes `only`, as
 /// `segment --objects` does) with and without the flip, then once per
 /// number of passes at the better, then once per NMS
-/// value of `grid` at the best, then once per margin at the best NMS, and
-/// searches the rest at the best margin;
+/// value of `grid` at the best, then once per margin at the best NMS, then
+/// once per mask threshold at the best margin, and searches the rest at the
+/// best threshold;
 /// `progress` is told of each network pass and each scoring as they are
 /// done (done, total).
 pub fn tune(
@@ -194,10 +207,15 @@ pub fn tune(
     let refine_values = with_own(&grid.refine, before.refine);
     let nms_values = with_own(&grid.nms, before.nms);
     let margins = with_own(&grid.margin, before.margin);
+    let mask_thresholds = with_own(&grid.mask_thresh, before.mask_thresh);
     let powers = with_own(&grid.power, before.power);
     let weights = with_own(&grid.score_weight, before.score_weight);
     let owners = with_own(&grid.exclusive, before.exclusive);
-    let runs = flips.len() + refine_values.len() + nms_values.len() + margins.len();
+    let runs = flips.len()
+        + refine_values.len()
+        + nms_values.len()
+        + margins.len()
+        + mask_thresholds.len();
     let scorings =
         runs + grid.eps.len() * grid.thresh.len() + 1 + powers.len() + weights.len() + owners.len();
     let total = runs * val.images.len() + scorings;
@@ -213,15 +231,17 @@ pub fn tune(
     let tries = each(&nms_values, &at_refine, |s, v| s.nms = v);
     let (by_nms, (at_nms, ..)) = by_network(model, val, &tries, &at_refine, only, &mut tick)?;
     let tries = each(&margins, &at_nms, |s, v| s.margin = v);
-    let (by_margin, (at_margin, at_margin_summary, mut segs)) =
-        by_network(model, val, &tries, &at_nms, only, &mut tick)?;
+    let (by_margin, (at_margin, ..)) = by_network(model, val, &tries, &at_nms, only, &mut tick)?;
+    let tries = each(&mask_thresholds, &at_margin, |s, v| s.mask_thresh = v);
+    let (by_mask_thresh, (at_mask, at_mask_summary, mut segs)) =
+        by_network(model, val, &tries, &at_margin, only, &mut tick)?;
     let (points, grouped) = by_grouping(
         model,
         val,
         grid,
         &mut segs,
-        at_margin,
-        &at_margin_summary,
+        at_mask,
+        &at_mask_summary,
         &mut tick,
     )?;
     let tries = each(&powers, &grouped, |s, v| s.power = v);
@@ -244,6 +264,10 @@ pub fn tune(
         refine: by_refine.into_iter().map(|(s, m)| (s.refine, m)).collect(),
         nms: by_nms.into_iter().map(|(s, m)| (s.nms, m)).collect(),
         margin: by_margin.into_iter().map(|(s, m)| (s.margin, m)).collect(),
+        mask_thresh: by_mask_thresh
+            .into_iter()
+            .map(|(s, m)| (s.mask_thresh, m))
+            .collect(),
         grid: points,
         power: power.into_iter().map(|(s, m)| (s.power, m)).collect(),
         score_weight: score_weight
@@ -479,6 +503,7 @@ mod tests {
             refine: 0,
             nms: 0.5,
             margin: 0.0,
+            mask_thresh: 0.4,
             eps: 25.0,
             thresh: vec![0.2, 0.2, 0.25],
             power: 1.0,
@@ -493,6 +518,7 @@ mod tests {
                 refine: 0,
                 nms: 0.5,
                 margin: 0.0,
+                mask_thresh: 0.4,
                 eps: 20.0,
                 thresh: vec![0.1, 0.3, 0.25],
                 power: 1.0,

@@ -483,6 +483,7 @@ fn tune_writes_settings_that_segment_reproduces() {
             && dry.contains("by box-head passes: 0: ")
             && dry.contains("passes, by RoI NMS IoU:")
             && dry.contains("by mask-frame margin: 0: ")
+            && dry.contains("by mask threshold: 0.3: ")
             && dry.contains("ε   20")
             && dry.contains("by the link order's score weight: 0: ")
             && dry.contains("by one owner per pixel: false: ")
@@ -520,6 +521,7 @@ fn tune_writes_settings_that_segment_reproduces() {
         assert_eq!(roi["refine_passes"].as_f64(), Some(value(" passes ")));
         assert_eq!(roi["nms"].as_f64(), Some(value(" NMS ")), "{out}");
         assert_eq!(roi["mask_margin"].as_f64(), Some(value(" margin ")));
+        assert_eq!(roi["mask_thresh"].as_f64(), Some(value("mask threshold ")));
         assert_eq!(roi["mask_score_power"].as_f64(), Some(value("power ")));
         let weight = Some(value("score weight "));
         assert_eq!(roi["aggregate_score_weight"].as_f64(), weight);

@@ -1,8 +1,8 @@
 //! `partseg tune`: chooses a model's inference settings — the test-time flip, the box
-//! head's extra passes, the RoI NMS IoU, the mask frame's margin, ε, each class's sibling-map threshold,
-//! the mask-quality power of the scores, the link order's score weight and one owner per pixel — on a validation
-//! set, and writes them into its
-//! `model.json` when they score better there (see `partseg_net::tune`).
+//! head's extra passes, the RoI NMS IoU, the mask frame's margin, the pasted masks' threshold,
+//! ε, each class's sibling-map threshold, the mask-quality power of the scores, the link
+//! order's score weight and one owner per pixel — on a validation set, and writes them into
+//! its `model.json` when they score better there (see `partseg_net::tune`).
 
 use anyhow::{bail, Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -76,8 +76,13 @@ pub fn run(args: Args) -> Result<()> {
         row(&tuned.margin)
     );
     println!(
-        "at margin {}, at each sibling threshold (every class), by ε:",
-        tuned.after.0.margin
+        "at margin {}, by mask threshold: {}",
+        tuned.after.0.margin,
+        row(&tuned.mask_thresh)
+    );
+    println!(
+        "at mask threshold {}, at each sibling threshold (every class), by ε:",
+        tuned.after.0.mask_thresh
     );
     for &eps in &grid.eps {
         let cells: Vec<String> = tuned
@@ -141,7 +146,7 @@ fn line(s: &Settings, m: &Summary, names: &[&str]) -> String {
         .map(|(n, t)| format!("{n} {t}"))
         .collect();
     format!(
-        "AP50 {:.3} AP75 {:.3} mIoU {:.3}  (flip {}, passes {}, NMS {}, margin {}, ε {}, sibling thresholds {}, power {}, score weight {}, one owner per pixel {})",
+        "AP50 {:.3} AP75 {:.3} mIoU {:.3}  (flip {}, passes {}, NMS {}, margin {}, mask threshold {}, ε {}, sibling thresholds {}, power {}, score weight {}, one owner per pixel {})",
         m.average.ap50,
         m.average.ap75,
         m.average.miou,
@@ -149,6 +154,7 @@ fn line(s: &Settings, m: &Summary, names: &[&str]) -> String {
         s.refine,
         s.nms,
         s.margin,
+        s.mask_thresh,
         s.eps,
         t.join(", "),
         s.power,
