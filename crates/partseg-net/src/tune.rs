@@ -77,9 +77,8 @@ impl Default for Grid {
 
 /// Inference settings: the test-time flip, the box head's extra passes,
 /// the NMS IoU, the mask frame's margin, the mask threshold, ε, the
-/// sibling threshold of each
-/// network class, the mask-quality power, the link order's score weight
-/// and one owner per pixel.
+/// sibling threshold of each network class, the mask-quality power, the
+/// link order's score weight and one owner per pixel.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Settings {
     pub flip: bool,
