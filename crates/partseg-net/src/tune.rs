@@ -156,7 +156,8 @@ pub struct Tuned {
     /// sibling threshold:
     /// (ε, threshold, scores).
     pub grid: Vec<Point>,
-    /// Each power at the chosen NMS, ε and thresholds: (power, scores).
+    /// Each power at the chosen NMS, mask threshold, ε and sibling
+    /// thresholds: (power, scores).
     pub power: Vec<Tried>,
     /// Each link order's score weight at the chosen power: (weight, scores).
     pub score_weight: Vec<Tried>,
@@ -259,24 +260,15 @@ pub fn tune(
     Ok(Tuned {
         before: (before, own),
         after,
-        flip: by_flip.into_iter().map(|(s, m)| (s.flip, m)).collect(),
-        refine: by_refine.into_iter().map(|(s, m)| (s.refine, m)).collect(),
-        nms: by_nms.into_iter().map(|(s, m)| (s.nms, m)).collect(),
-        margin: by_margin.into_iter().map(|(s, m)| (s.margin, m)).collect(),
-        mask_thresh: by_mask_thresh
-            .into_iter()
-            .map(|(s, m)| (s.mask_thresh, m))
-            .collect(),
+        flip: tried(by_flip, |s| s.flip),
+        refine: tried(by_refine, |s| s.refine),
+        nms: tried(by_nms, |s| s.nms),
+        margin: tried(by_margin, |s| s.margin),
+        mask_thresh: tried(by_mask_thresh, |s| s.mask_thresh),
         grid: points,
-        power: power.into_iter().map(|(s, m)| (s.power, m)).collect(),
-        score_weight: score_weight
-            .into_iter()
-            .map(|(s, m)| (s.score_weight, m))
-            .collect(),
-        exclusive: exclusive
-            .into_iter()
-            .map(|(s, m)| (s.exclusive, m))
-            .collect(),
+        power: tried(power, |s| s.power),
+        score_weight: tried(score_weight, |s| s.score_weight),
+        exclusive: tried(exclusive, |s| s.exclusive),
     })
 }
 
@@ -365,6 +357,11 @@ fn by_scoring(
         }
     }
     Ok((all, best.expect("at least one setting tried")))
+}
+
+/// The value of one setting (`get`) and the scores of each of `scored`.
+fn tried<T>(scored: Vec<Scored>, get: impl Fn(&Settings) -> T) -> Vec<(T, Summary)> {
+    scored.into_iter().map(|(s, m)| (get(&s), m)).collect()
 }
 
 /// `base` with one setting (`set`) at each of `values`.

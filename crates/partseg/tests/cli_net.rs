@@ -508,8 +508,8 @@ fn tune_writes_settings_that_segment_reproduces() {
         // Better unrounded; the printed 3 decimals may tie.
         assert!(sum("chosen:") >= sum("model's:"), "{out}");
         assert_eq!(roi["class_sibling_thresh"].as_array().unwrap().len(), 6);
-        // "chosen: ... (flip true, passes 2, NMS 0.4, margin 0, ε 20, ..., power 4,
-        // score weight 2, one owner per pixel true)":
+        // "chosen: ... (flip true, passes 2, NMS 0.4, margin 0, mask threshold 0.4,
+        // ε 20, ..., power 4, score weight 2, one owner per pixel true)":
         // what model.json has.
         let line = out.lines().find(|l| l.starts_with("chosen:")).unwrap();
         let text = |key: &str| {
