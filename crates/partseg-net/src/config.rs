@@ -402,8 +402,9 @@ pub struct RoiConfig {
     /// 0.215 / 0.118 / 0.221 at 0.5 and 0.218 / 0.116 / 0.251 at 0.3.
     /// `partseg tune` chooses it (0.3–0.5) since session 66: the shipped
     /// valve's 40 tuning scenes gave AP50 / AP75 0.797 / 0.514 at 0.4,
-    /// 0.816 / 0.513 at 0.35 and 0.816 / 0.501 at 0.3; the wrench and the
-    /// T-screw moved by under 0.003.
+    /// 0.816 / 0.513 at 0.35 and 0.816 / 0.501 at 0.3; on the wrench and
+    /// the T-screw no value gained more than 0.003 AP50 + AP75 (session 66;
+    /// the wrench retrained in session 67 took 0.45).
     pub mask_thresh: f64,
     /// A detection's score is its class probability times its mask
     /// quality to this power (0: the class probability alone). The mask

@@ -153,8 +153,7 @@ pub struct Tuned {
     /// Each mask threshold at the chosen margin: (threshold, scores).
     pub mask_thresh: Vec<Tried>,
     /// Every grid point at the chosen mask threshold, all classes at one
-    /// sibling threshold:
-    /// (ε, threshold, scores).
+    /// sibling threshold: (ε, threshold, scores).
     pub grid: Vec<Point>,
     /// Each power at the chosen NMS, mask threshold, ε and sibling
     /// thresholds: (power, scores).
