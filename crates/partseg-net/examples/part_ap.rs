@@ -7,7 +7,9 @@
 //! It also prints the correlation errors of the detected parts that match
 //! a ground-truth part (mask IoU ≥ 0.5): how far the predicted complete
 //! centre φ̂ + u and each sibling's φ + v land from the truth, in pixels,
-//! and how often within the aggregation's ε = 20 px; and the share of each
+//! and how often within the aggregation's ε = 20 px (apart, too, for the
+//! siblings beyond the part's context square, which its sibling map can
+//! only place by a border cell's offset); and the share of each
 //! matched part's pixels that its mask frame leaves out (a mask cannot
 //! reach past its frame, [`partseg_net::detector::mask_box`]).
 //!
@@ -38,7 +40,7 @@ use partseg_core::rbox::{iou, RBox};
 use partseg_core::rle::{json_to_mask, mask_to_json};
 use partseg_net::checkpoint;
 use partseg_net::detector::nearest_form;
-use partseg_net::frame::paste;
+use partseg_net::frame::{paste, to_frame};
 use partseg_net::infer::segment;
 use std::collections::HashMap;
 
@@ -70,6 +72,9 @@ fn main() -> anyhow::Result<()> {
     let (mut res, mut oracle) = (Vec::new(), Vec::new());
     let (mut eu, mut ev, mut slots) = (Vec::new(), Vec::new(), [0usize; 3]);
     let mut vlen = Vec::new();
+    // v errors of the siblings beyond the context square (`beyond`), whose
+    // map can only name a border cell and an offset past it.
+    let mut beyond = Vec::new();
     let mut cut = Vec::new();
     let mut links = Links::default();
     let mut cover = Cover::default();
@@ -122,6 +127,10 @@ fn main() -> anyhow::Result<()> {
                         d.v.iter()
                             .map(|q| (q[0] - v[0]).hypot(q[1] - v[1]))
                             .fold(f64::INFINITY, f64::min);
+                    let f = to_frame(&d.siblings.ctx, *v);
+                    if f[0].abs().max(f[1].abs()) > 0.5 {
+                        beyond.push(e);
+                    }
                     ev.push(e);
                 }
                 slots[d.v.len().cmp(&gt.v.len()) as usize + 1] += 1;
@@ -198,6 +207,7 @@ fn main() -> anyhow::Result<()> {
     );
     stat("complete centre (u)", &mut eu);
     stat("sibling centre (v)", &mut ev);
+    stat("sibling centre (v) beyond the context square", &mut beyond);
     stat("sibling distance |v| (for scale)", &mut vlen);
     println!(
         "v's vs siblings: fewer {} / equal {} / more {}",
